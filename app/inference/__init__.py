@@ -1,0 +1,1 @@
+"""Model loading, per-network inference, the fusion-mode pipeline and the worker pool."""
