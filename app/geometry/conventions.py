@@ -15,16 +15,8 @@ from __future__ import annotations
 import cv2
 import numpy as np
 
+from app.geometry.resample import resize_map
 from app.geometry.rig import RigError, TeleWideRig
-
-
-def _check_pair(wide: np.ndarray, tele: np.ndarray, rig: TeleWideRig) -> None:
-    if wide.shape[:2] != tuple(rig.wide_hw):
-        raise RigError(f"wide image is {wide.shape[1]}x{wide.shape[0]}, the rig expects "
-                       f"{rig.wide_hw[1]}x{rig.wide_hw[0]}")
-    if tele.shape[:2] != tuple(rig.tele_hw):
-        raise RigError(f"tele image is {tele.shape[1]}x{tele.shape[0]}, the rig expects "
-                       f"{rig.tele_hw[1]}x{rig.tele_hw[0]}")
 
 
 def tele_to_wide_frame(tele: np.ndarray, rig: TeleWideRig) -> np.ndarray:
@@ -65,13 +57,7 @@ def tele_disparity_to_wide(disp_tele_px: np.ndarray, rig: TeleWideRig) -> np.nda
     if disp_tele_px.shape != tuple(rig.tele_hw):
         raise RigError(f"tele disparity is {disp_tele_px.shape}, the rig expects {rig.tele_hw}")
     d = np.asarray(disp_tele_px, np.float32) / np.float32(rig.tele_px_per_wide_px)
-    valid = np.isfinite(d)
-    rh, rw = rig.rect_hw
-    interp = cv2.INTER_AREA if rig.tele_px_per_wide_px > 1 else cv2.INTER_LINEAR
-    num = cv2.resize(np.where(valid, d, 0).astype(np.float32), (rw, rh), interpolation=interp)
-    den = cv2.resize(valid.astype(np.float32), (rw, rh), interpolation=interp)
-    with np.errstate(invalid="ignore", divide="ignore"):
-        small = np.where(den > 0.5, num / np.maximum(den, 1e-6), np.nan).astype(np.float32)
+    small = resize_map(d, rig.rect_hw)
     out = np.full(tuple(rig.wide_hw), np.nan, np.float32)
     out[rig.slices] = small
     return out

@@ -1,0 +1,70 @@
+"""POST /disparity: a wide/tele pair in, a full-FOV disparity (or depth, or confidence) map out."""
+
+from __future__ import annotations
+
+from typing import Annotated
+
+from fastapi import APIRouter, File, Query, UploadFile
+from fastapi.responses import Response
+
+from app.api.deps import RequestIdDep, ServiceDep
+from app.api.problems import problem_responses
+from app.api.responses import RESULT_HEADERS, binary_response, summary_response
+from app.api.schemas import FusionModeName, MapFormat, MapOutput, StereoName
+from app.services.inference import DisparityRequest
+
+router = APIRouter(tags=["disparity"])
+
+_HEADERS = {k: {"description": v, "schema": {"type": "string"}} for k, v in RESULT_HEADERS.items()}
+
+ModeQuery = Annotated[FusionModeName | None, Query(  # type: ignore[valid-type]
+    description="Fusion mode; default: the service default (GET /v1/fusion-modes).")]
+StereoQuery = Annotated[StereoName | None, Query(
+    description="Stereo source; default: learned if the mode's learned models are loaded, else classical.")]
+ZoomQuery = Annotated[float, Query(description="Tele zoom factor: the tele FOV is the centred W/zoom x H/zoom "
+                                               "rectangle of the wide image (ignored with tele_rect).")]
+TeleRectQuery = Annotated[str | None, Query(
+    description="The tele FOV as 'x0,y0,x1,y1' in wide pixels, half-open; overrides zoom.",
+    examples=["310,93,931,281"])]
+
+
+@router.post(
+    "/disparity",
+    summary="Full-FOV disparity from a wide/tele pair",
+    response_class=Response,
+    responses={200: {"description": "The map: png16 = KITTI 16-bit PNG (disparity x 256, 0 = invalid), npy = "
+                                    "float32 (NaN = invalid), pfm, color = inferno PNG, or json = summary",
+                     "headers": _HEADERS,
+                     "content": {"image/png": {"schema": {"type": "string", "format": "binary"}},
+                                 "application/x-npy": {"schema": {"type": "string", "format": "binary"}},
+                                 "application/x-pfm": {"schema": {"type": "string", "format": "binary"}},
+                                 "application/json": {"schema": {"$ref": "#/components/schemas/MapSummary"}}}},
+               **problem_responses(409, 413, 415, 422, 500, 503, 504)},
+)
+async def post_disparity(
+    service: ServiceDep,
+    request_id: RequestIdDep,
+    wide: Annotated[UploadFile, File(description="The wide image, PNG or JPEG.")],
+    tele: Annotated[UploadFile, File(description="The tele image, PNG or JPEG, rectified to the wide one.")],
+    mode: ModeQuery = None,
+    stereo: StereoQuery = None,
+    zoom: ZoomQuery = 2.0,
+    tele_rect: TeleRectQuery = None,
+    format: Annotated[MapFormat | None, Query(
+        description="png16 (default for disparity; refused for depth and confidence, whose values it cannot "
+                    "hold), npy (default for depth and confidence), pfm, color, or json.")] = None,
+    output: Annotated[MapOutput, Query(
+        description="disparity in wide pixels, or depth in metres (needs focal_px and baseline_m).")]
+    = MapOutput.disparity,
+    confidence: Annotated[bool, Query(description="Return the confidence map ([0, 1]) instead.")] = False,
+    focal_px: Annotated[float | None, Query(description="Wide camera focal length, wide pixels.")] = None,
+    baseline_m: Annotated[float | None, Query(description="Wide-tele baseline, metres.")] = None,
+) -> Response:
+    result = await service.disparity(DisparityRequest(
+        wide=await wide.read(), tele=await tele.read(), mode=mode.value if mode else None,
+        stereo=stereo.value if stereo else None, zoom=zoom, tele_rect=tele_rect,
+        format=format.value if format else None, output=output.value, confidence=confidence,
+        focal_px=focal_px, baseline_m=baseline_m, request_id=request_id))
+    if result.result.summary is not None:
+        return summary_response(result)
+    return binary_response(result)

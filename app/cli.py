@@ -1,0 +1,257 @@
+"""The command line: the only place that parses arguments.
+
+    python -m app predict  --wide W.png --tele T.png --out OUT [--mode full] [--stereo learned|classical] ...
+    python -m app bokeh    --wide W.png (--tele T.png | --disparity D.npy|D.png) --focus X,Y --out OUT.jpg
+    python -m app serve    [--host 127.0.0.1] [--port 8000] [--engine local|ray]
+    python -m app synth    --split train --n 2000 --hw 192x640 --out data/synth
+    python -m app train    --config configs/train/rgbd_lite.yaml [--resume]
+    python -m app evaluate [--dataset synth-test|motorcycle|kitti:DIR|sceneflow:DIR|middlebury:DIR] ...
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from pathlib import Path
+
+DEFAULT_STORE = Path(__file__).resolve().parent.parent / "model_store"
+
+
+def _pair(text: str, kind=int, n: int = 2) -> tuple:
+    parts = [p.strip() for p in text.split(",")]
+    if len(parts) != n:
+        raise argparse.ArgumentTypeError(f"expected {n} comma-separated numbers, got {text!r}")
+    try:
+        return tuple(kind(p) for p in parts)
+    except ValueError as exc:
+        raise argparse.ArgumentTypeError(str(exc)) from None
+
+
+def _rect(text: str) -> tuple[int, int, int, int]:
+    return _pair(text, int, 4)
+
+
+def _hw(text: str) -> tuple[int, int]:
+    try:
+        h, w = (int(v) for v in text.lower().split("x"))
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected HxW such as 192x640, got {text!r}") from None
+    return h, w
+
+
+def _read_image(path: str):
+    import cv2
+
+    img = cv2.imread(path, cv2.IMREAD_COLOR)
+    if img is None:
+        raise SystemExit(f"error: cannot read an image from {path!r}")
+    return cv2.cvtColor(img, cv2.COLOR_BGR2RGB)
+
+
+def _pipeline(store: Path):
+    from app.inference.pipeline import Pipeline
+    from app.inference.registry import ModelRegistry
+
+    return Pipeline(ModelRegistry.load(store))
+
+
+def _run_pipeline(args):
+    from app.errors import TeleWideError
+    from app.geometry import TeleWideRig
+    from app.inference.pipeline import PipelineRequest
+
+    wide, tele = _read_image(args.wide), _read_image(args.tele)
+    try:
+        rig = TeleWideRig.for_images(wide.shape[:2], tele.shape[:2], args.zoom, args.tele_rect)
+        pipeline = _pipeline(args.store)
+        stereo = pipeline.default_stereo(args.mode) if args.stereo == "auto" else args.stereo
+        result = pipeline.run(PipelineRequest(wide, tele, rig, args.mode, stereo))
+    except TeleWideError as exc:
+        raise SystemExit(f"error: {exc}") from None
+    except ValueError as exc:  # RigError and friends
+        raise SystemExit(f"error: {exc}") from None
+    return wide, rig, result
+
+
+def cmd_predict(args) -> int:
+    from app import formats
+    from app.geometry import disparity_to_depth_m
+
+    wide, rig, result = _run_pipeline(args)
+    fmt = args.format or formats.format_from_path(args.out)
+    values = result.disparity
+    if (args.focal_px is None) != (args.baseline_m is None):
+        raise SystemExit("error: give both --focal-px and --baseline-m, or neither")
+    if fmt == "ply":
+        if args.focal_px is None:
+            raise SystemExit("error: a PLY point cloud needs --focal-px and --baseline-m")
+        depth = disparity_to_depth_m(values, args.focal_px, args.baseline_m)
+        data = formats.encode_ply(*formats.depth_to_points(depth, wide, args.focal_px))
+    else:
+        if args.focal_px is not None:
+            values = disparity_to_depth_m(values, args.focal_px, args.baseline_m)
+            if fmt == "png16":
+                raise SystemExit("error: depth in metres does not fit KITTI's disparity PNG; use .npy or .pfm")
+        data = formats.encode_map(values, fmt)
+    Path(args.out).write_bytes(data)
+    if args.confidence:
+        Path(args.confidence).write_bytes(formats.encode_map(result.confidence, formats.format_from_path(
+            args.confidence) if not args.confidence.endswith(".png") else "color"))
+    timing = ", ".join(f"{k} {v:.0f} ms" for k, v in result.timings_ms.items())
+    print(f"{args.out}: mode {result.mode}, stereo {result.stereo.value}, models "
+          f"{', '.join(result.models) or 'none'}; {timing}")
+    return 0
+
+
+def cmd_bokeh(args) -> int:
+    from app import formats
+    from app.errors import TeleWideError
+    from app.render import render_bokeh
+
+    wide = _read_image(args.wide)
+    if args.disparity:
+        try:
+            disparity = formats.decode_disparity_upload(Path(args.disparity).read_bytes())
+        except ValueError as exc:
+            raise SystemExit(f"error: {args.disparity}: {exc}") from None
+        if disparity.shape != wide.shape[:2]:
+            raise SystemExit(f"error: disparity is {disparity.shape[1]}x{disparity.shape[0]}, the wide image "
+                             f"{wide.shape[1]}x{wide.shape[0]}")
+    else:
+        _, _, result = _run_pipeline(args)
+        disparity = result.disparity
+    try:
+        image = render_bokeh(wide, disparity, args.focus, strength=args.strength, max_radius=args.max_radius)
+    except TeleWideError as exc:
+        raise SystemExit(f"error: {exc}") from None
+    out = Path(args.out)
+    out.write_bytes(formats.encode_png_rgb(image) if out.suffix.lower() == ".png" else formats.encode_jpeg_rgb(image))
+    print(f"{out}: bokeh focused at {args.focus}")
+    return 0
+
+
+def cmd_serve(args) -> int:
+    import os
+
+    if args.store:
+        os.environ["TW_MODEL_STORE"] = str(args.store)
+    if args.engine == "ray":
+        from app.deploy.ray_serve import serve_forever
+
+        return serve_forever(args.host, args.port)
+    import uvicorn
+
+    uvicorn.run("app.main:create_app", factory=True, host=args.host, port=args.port, log_level=args.log_level)
+    return 0
+
+
+def cmd_synth(args) -> int:
+    from app.synth.cache import write_cache
+
+    write_cache(Path(args.out), args.split, args.n, tuple(args.families.split(",")), args.hw, args.zoom)
+    return 0
+
+
+def cmd_train(args) -> int:
+    from app.training.config import load_train_config
+    from app.training.trainer import train
+
+    cfg = load_train_config(args.config)
+    train(cfg, resume=args.resume, max_minutes=args.max_minutes, config_path=str(args.config))
+    return 0
+
+
+def cmd_evaluate(args) -> int:
+    from app.evaluation.runner import evaluate_cli
+
+    return evaluate_cli(args)
+
+
+def _add_pair_args(p: argparse.ArgumentParser) -> None:
+    from app.inference.modes import DEFAULT_MODE, FUSION_MODES
+
+    p.add_argument("--tele", help="tele image (PNG or JPEG)")
+    p.add_argument("--mode", default=DEFAULT_MODE, choices=sorted(FUSION_MODES))
+    p.add_argument("--stereo", default="auto", choices=["auto", "learned", "classical"],
+                   help="auto: learned when the mode's models are in the store, else classical")
+    p.add_argument("--zoom", type=float, default=2.0)
+    p.add_argument("--tele-rect", type=_rect, default=None, help="x0,y0,x1,y1 of the tele FOV in wide pixels")
+    p.add_argument("--store", type=Path, default=DEFAULT_STORE, help="model store folder")
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(prog="python -m app", description=__doc__.split("\n")[0])
+    sub = parser.add_subparsers(dest="command", required=True)
+
+    p = sub.add_parser("predict", help="full-FOV disparity (or depth) for one wide/tele pair")
+    p.add_argument("--wide", required=True)
+    _add_pair_args(p)
+    p.add_argument("--out", required=True, help="output file; the format follows its extension")
+    p.add_argument("--format", choices=["png16", "npy", "pfm", "color", "ply"])
+    p.add_argument("--focal-px", type=float)
+    p.add_argument("--baseline-m", type=float)
+    p.add_argument("--confidence", help="also write the confidence map here")
+    p.set_defaults(func=cmd_predict, needs_tele=True)
+
+    p = sub.add_parser("bokeh", help="render a bokeh of the wide image")
+    p.add_argument("--wide", required=True)
+    _add_pair_args(p)
+    p.add_argument("--disparity", help="a precomputed disparity (.npy, KITTI PNG or PFM) instead of --tele")
+    p.add_argument("--focus", required=True, type=lambda s: _pair(s, float), help="X,Y in wide pixels")
+    p.add_argument("--out", required=True)
+    p.add_argument("--strength", type=float, default=None)
+    p.add_argument("--max-radius", type=float, default=None)
+    p.set_defaults(func=cmd_bokeh)
+
+    p = sub.add_parser("serve", help="run the REST service")
+    p.add_argument("--host", default="127.0.0.1")
+    p.add_argument("--port", type=int, default=8000)
+    p.add_argument("--engine", choices=["local", "ray"], default="local")
+    p.add_argument("--store", type=Path, default=None)
+    p.add_argument("--log-level", default="info")
+    p.set_defaults(func=cmd_serve)
+
+    p = sub.add_parser("synth", help="cache synthetic tele-wide samples to disk")
+    p.add_argument("--split", default="train", choices=["train", "val", "test"])
+    p.add_argument("--n", type=int, required=True)
+    p.add_argument("--hw", type=_hw, default=(192, 640))
+    p.add_argument("--zoom", type=float, default=2.0)
+    p.add_argument("--families", default="street,indoor,layers")
+    p.add_argument("--out", type=Path, required=True)
+    p.set_defaults(func=cmd_synth)
+
+    p = sub.add_parser("train", help="train a network from a YAML config")
+    p.add_argument("--config", required=True, type=Path)
+    p.add_argument("--resume", action="store_true", help="continue exactly from the run folder's last checkpoint")
+    p.add_argument("--max-minutes", type=float, default=None, help="stop cleanly (with a checkpoint) after this long")
+    p.set_defaults(func=cmd_train)
+
+    p = sub.add_parser("evaluate", help="D1 and EPE of fusion modes and baselines, as the paper reports them")
+    p.add_argument("--dataset", action="append", default=None,
+                   help="synth-test, motorcycle, kitti:DIR, sceneflow:DIR or middlebury:DIR (repeatable)")
+    p.add_argument("--modes", default="all", help="comma-separated fusion modes, or 'all'")
+    p.add_argument("--stereo", default="learned,classical")
+    p.add_argument("--n", type=int, default=24, help="synthetic test samples")
+    p.add_argument("--hw", type=_hw, default=None, help="synthetic sample size; default per family")
+    p.add_argument("--store", type=Path, default=DEFAULT_STORE)
+    p.add_argument("--json", type=Path, default=None, help="also write the table as JSON here")
+    p.set_defaults(func=cmd_evaluate)
+    return parser
+
+
+def main(argv: list[str] | None = None) -> int:
+    args = build_parser().parse_args(argv)
+    if getattr(args, "needs_tele", False) and not args.tele:
+        raise SystemExit("error: --tele is required")
+    if args.command == "bokeh" and not (args.tele or args.disparity):
+        raise SystemExit("error: give --tele (to compute the disparity) or --disparity (to reuse one)")
+    if args.command == "bokeh":
+        from app.render import DEFAULT_MAX_RADIUS, DEFAULT_STRENGTH
+
+        args.strength = DEFAULT_STRENGTH if args.strength is None else args.strength
+        args.max_radius = DEFAULT_MAX_RADIUS if args.max_radius is None else args.max_radius
+    return args.func(args)
+
+
+if __name__ == "__main__":
+    sys.exit(main())

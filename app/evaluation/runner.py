@@ -1,0 +1,93 @@
+"""The ``evaluate`` command: every fusion mode with both stereo sources and the classical baselines, on
+the synthetic test split, the Motorcycle tele-wide sample and any KITTI/SceneFlow/Middlebury folder,
+reported as the paper reports them (D1 and EPE over all pixels, the centre and the surround)."""
+
+from __future__ import annotations
+
+import json
+import time
+from collections.abc import Iterator
+from pathlib import Path
+
+from app.evaluation.baselines import BASELINES
+from app.evaluation.metrics import MetricAccumulator
+from app.inference.modes import FUSION_MODES, StereoSource
+from app.inference.pipeline import Pipeline, PipelineRequest
+from app.inference.registry import ModelRegistry
+
+
+def iter_dataset(spec: str, n: int, hw: tuple[int, int] | None) -> Iterator:
+    """Tele-wide samples of a dataset spec: synth-test, motorcycle, or kind:DIR."""
+    from app.training import datasets
+
+    if spec == "synth-test":
+        from app.synth import FAMILIES, make_sample, split_seeds
+
+        for seed in split_seeds("test", n):
+            yield make_sample(seed, FAMILIES[seed % len(FAMILIES)], hw=hw)
+    elif spec == "motorcycle":
+        yield datasets.motorcycle_sample()
+    elif ":" in spec:
+        kind, folder = spec.split(":", 1)
+        readers = {"kitti": datasets.iter_kitti2015, "sceneflow": datasets.iter_sceneflow,
+                   "middlebury": datasets.iter_middlebury}
+        if kind not in readers:
+            raise SystemExit(f"error: unknown dataset kind {kind!r}; use one of {', '.join(readers)}")
+        yield from readers[kind](Path(folder))
+    else:
+        raise SystemExit(f"error: unknown dataset {spec!r}")
+
+
+def methods(pipeline: Pipeline, modes: list[str], stereos: list[StereoSource]) -> dict:
+    """label -> fn(sample) -> disparity, for the baselines and every available mode/stereo pair."""
+    out = {name: (lambda s, f=fn: f(s.wide, s.tele, s.rig)) for name, fn in BASELINES.items()}
+    for mode in modes:
+        for stereo in stereos:
+            if pipeline.availability(mode, stereo)[0]:
+                out[f"{mode}/{stereo.value}"] = (lambda s, m=mode, st=stereo: pipeline.run(
+                    PipelineRequest(s.wide, s.tele, s.rig, m, st)).disparity)
+    return out
+
+
+def evaluate(datasets: list[str], modes: list[str], stereos: list[StereoSource], store: Path, n: int,
+             hw: tuple[int, int] | None) -> list[dict]:
+    pipeline = Pipeline(ModelRegistry.load(store))
+    table = []
+    for spec in datasets:
+        fns = methods(pipeline, modes, stereos)
+        accs = {k: MetricAccumulator() for k in fns}
+        times = dict.fromkeys(fns, 0.0)
+        for sample in iter_dataset(spec, n, hw):
+            for label, fn in fns.items():
+                t0 = time.perf_counter()
+                pred = fn(sample)
+                times[label] += time.perf_counter() - t0
+                # every labelled pixel counts, occluded ones too, as in KITTI's disp_occ ground truth
+                accs[label].add(pred, sample.disparity, sample.rig)
+        for label, acc in accs.items():
+            r = acc.result()
+            table.append({"dataset": spec, "method": label, **{k: round(v, 3) for k, v in r.items()},
+                          "ms_per_pair": round(1000 * times[label] / max(1, r["samples"]), 1)})
+    return table
+
+
+def format_table(rows: list[dict]) -> str:
+    head = "| dataset | method | D1-all % | D1-cen % | D1-sur % | EPE-all px | EPE-cen | EPE-sur | ms/pair |"
+    lines = [head, "|" + "---|" * 9]
+    for r in rows:
+        lines.append(f"| {r['dataset']} | {r['method']} | {r['d1_all']:.2f} | {r['d1_cen']:.2f} | {r['d1_sur']:.2f} "
+                     f"| {r['epe_all']:.2f} | {r['epe_cen']:.2f} | {r['epe_sur']:.2f} | {r['ms_per_pair']:.0f} |")
+    return "\n".join(lines)
+
+
+def evaluate_cli(args) -> int:
+    modes = list(FUSION_MODES) if args.modes == "all" else [m.strip() for m in args.modes.split(",")]
+    unknown = [m for m in modes if m not in FUSION_MODES]
+    if unknown:
+        raise SystemExit(f"error: unknown mode(s) {unknown}; choose from {', '.join(FUSION_MODES)}")
+    stereos = [StereoSource(s.strip()) for s in args.stereo.split(",")]
+    rows = evaluate(args.dataset or ["synth-test", "motorcycle"], modes, stereos, args.store, args.n, args.hw)
+    print(format_table(rows))
+    if args.json:
+        args.json.write_text(json.dumps(rows, indent=2) + "\n")
+    return 0

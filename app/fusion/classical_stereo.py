@@ -1,0 +1,188 @@
+"""Classical stereo source: OpenCV StereoSGBM (3-way) in the paper's T convention.
+
+The wide image's tele rectangle is up-sampled to the tele image's pixels (left view) and matched against
+the tele image (right view), so matching uses the tele camera's full resolution. Bad matches are removed
+by a left-right consistency check (plus SGBM's own uniqueness test and speckle filter), and the tele-pixel
+disparity is converted to wide pixels on the wide frame. Outside the tele FOV, and where no consistent match
+exists (e.g. the left strip of the tele FOV whose match lies outside the tele image), the result is NaN.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import cv2
+import numpy as np
+
+from app.errors import InvalidInput
+from app.geometry import TeleWideRig, tele_disparity_to_wide, wide_crop_to_tele
+from app.geometry.resample import resize_map
+
+SGBM_SCALE = 16  # StereoSGBM returns fixed-point disparities with 4 fractional bits
+NORM_MEAN, NORM_STD = 128.0, 40.0  # grey level statistics both views are normalised to
+
+
+@dataclass(frozen=True)
+class SgbmConfig:
+    """StereoSGBM settings; sizes in tele pixels unless named otherwise.
+
+    Attributes:
+        max_disparity_wide_px: the largest disparity expected, in wide pixels; numDisparities is this times
+            tele_px_per_wide_px, rounded up to a multiple of 16.
+        block_size: odd matching window side.
+        p1_per_px, p2_per_px: SGBM smoothness penalties per window pixel (P = p * block_size**2).
+        uniqueness_ratio: SGBM's margin (percent) of the best cost over the second best.
+        speckle_window, speckle_range: SGBM's speckle filter (region size in pixels, disparity range).
+        pre_filter_cap: clip of SGBM's x-Sobel pre-filter (1-63).
+        lr_max_diff_px: a left disparity is kept when the right view's disparity at its match differs by at
+            most this (tele pixels).
+        pad: pad both views by numDisparities on each side so columns near the left border are searched
+            over the full range; matches that land outside the tele image fail the left-right check.
+        photometric: 'meanstd' (normalise each grey image to a common mean/std) or 'hist' (match the left
+            view's histogram to the tele's); the tele camera's exposure and white balance differ.
+        use_wls: refine with the ximgproc WLS disparity filter (off by default: it fills holes with
+            guesses and blurs thin structures).
+        wls_lambda, wls_sigma: WLS filter parameters.
+    """
+
+    max_disparity_wide_px: float = 64.0
+    block_size: int = 5
+    p1_per_px: int = 8
+    p2_per_px: int = 32
+    uniqueness_ratio: int = 10
+    speckle_window: int = 100
+    speckle_range: int = 2
+    pre_filter_cap: int = 31
+    lr_max_diff_px: float = 1.0
+    pad: bool = True
+    photometric: str = "meanstd"
+    use_wls: bool = False
+    wls_lambda: float = 8000.0
+    wls_sigma: float = 1.5
+
+    def __post_init__(self) -> None:
+        if not (self.max_disparity_wide_px > 0 and self.block_size >= 1 and self.block_size % 2 == 1):
+            raise InvalidInput(f"invalid SGBM config {self}")
+        if self.photometric not in ("meanstd", "hist"):
+            raise InvalidInput(f"photometric must be 'meanstd' or 'hist', got {self.photometric!r}")
+
+
+def num_disparities(max_disparity_wide_px: float, rig: TeleWideRig) -> int:
+    """SGBM's numDisparities: the expected maximum in tele pixels, rounded up to a multiple of 16."""
+    return max(16, 16 * math.ceil(max_disparity_wide_px * rig.tele_px_per_wide_px / 16))
+
+
+def normalise_pair(left_rgb: np.ndarray, right_rgb: np.ndarray, method: str) -> tuple[np.ndarray, np.ndarray]:
+    """Grey uint8 versions of the two views with matched photometry.
+
+    'meanstd' maps each to mean 128 and std 40; 'hist' maps the left view's grey histogram onto the
+    right's (the tele's). Both remove the exposure/white-balance offset that would bias SAD-like costs.
+    """
+    gl = cv2.cvtColor(left_rgb, cv2.COLOR_RGB2GRAY).astype(np.float32)
+    gr = cv2.cvtColor(right_rgb, cv2.COLOR_RGB2GRAY).astype(np.float32)
+    if method == "hist":
+        order = np.argsort(gl.ravel(), kind="stable")
+        quantiles = np.sort(gr.ravel())[np.linspace(0, gr.size - 1, gl.size).astype(np.int64)]
+        matched = np.empty(gl.size, np.float32)
+        matched[order] = quantiles
+        return np.clip(matched.reshape(gl.shape), 0, 255).astype(np.uint8), gr.astype(np.uint8)
+
+    def meanstd(g: np.ndarray) -> np.ndarray:
+        return np.clip((g - g.mean()) / max(float(g.std()), 1e-3) * NORM_STD + NORM_MEAN, 0, 255).astype(np.uint8)
+
+    return meanstd(gl), meanstd(gr)
+
+
+def _matchers(config: SgbmConfig, ndisp: int) -> tuple[cv2.StereoSGBM, cv2.StereoMatcher]:
+    bs = config.block_size
+    left = cv2.StereoSGBM.create(
+        minDisparity=0, numDisparities=ndisp, blockSize=bs,
+        P1=config.p1_per_px * bs * bs, P2=config.p2_per_px * bs * bs,
+        disp12MaxDiff=-1,  # our own left-right check below, with sub-pixel tolerance
+        preFilterCap=config.pre_filter_cap, uniquenessRatio=config.uniqueness_ratio,
+        speckleWindowSize=config.speckle_window, speckleRange=config.speckle_range,
+        mode=cv2.STEREO_SGBM_MODE_SGBM_3WAY)
+    return left, cv2.ximgproc.createRightMatcher(left)
+
+
+def lr_consistency(disp_left: np.ndarray, disp_right: np.ndarray) -> np.ndarray:
+    """|d_L(x) - d_R(x - d_L(x))| per left pixel (tele px); inf where the match leaves the image or either
+    view has no disparity.
+
+    Args:
+        disp_left: (h, w) float, left-view disparities >= 0, NaN = invalid.
+        disp_right: (h, w) float, right-view disparities as positive numbers, NaN = invalid.
+    """
+    h, w = disp_left.shape
+    xs = np.arange(w)[None, :] - np.nan_to_num(disp_left, nan=-1e6)
+    xr = np.rint(xs).astype(np.int64)
+    inside = np.isfinite(disp_left) & (xr >= 0) & (xr < w)
+    rows = np.broadcast_to(np.arange(h)[:, None], (h, w))
+    dr = disp_right[rows, np.clip(xr, 0, w - 1)]
+    diff = np.abs(disp_left - dr)
+    return np.where(inside & np.isfinite(diff), diff, np.inf)
+
+
+def sgbm_tele(left: np.ndarray, right: np.ndarray, ndisp: int,
+              config: SgbmConfig) -> tuple[np.ndarray, np.ndarray]:
+    """SGBM on a grey pair of the same size with the left-right check.
+
+    Returns:
+        (disparity float32 (h, w) in the pair's pixels, NaN where rejected;
+         confidence float32 (h, w) in [0, 1], 0 where rejected).
+    """
+    matcher, right_matcher = _matchers(config, ndisp)
+    pad = ndisp if config.pad else 0
+    lp = cv2.copyMakeBorder(left, 0, 0, pad, pad, cv2.BORDER_REPLICATE)
+    rp = cv2.copyMakeBorder(right, 0, 0, pad, pad, cv2.BORDER_REPLICATE)
+    raw_l = matcher.compute(lp, rp)
+    raw_r = right_matcher.compute(rp, lp)
+    crop = slice(pad, pad + left.shape[1])
+    d_l = raw_l[:, crop].astype(np.float32) / SGBM_SCALE
+    d_r = -raw_r[:, crop].astype(np.float32) / SGBM_SCALE  # the right matcher reports negative disparities
+    d_l[raw_l[:, crop] < 0] = np.nan
+    d_r[raw_r[:, crop] <= (right_matcher.getMinDisparity() - 1) * SGBM_SCALE] = np.nan
+    if config.use_wls:
+        wls = cv2.ximgproc.createDisparityWLSFilter(matcher)
+        wls.setLambda(config.wls_lambda)
+        wls.setSigmaColor(config.wls_sigma)
+        filtered = wls.filter(raw_l, lp, disparity_map_right=raw_r)[:, crop].astype(np.float32) / SGBM_SCALE
+        conf = wls.getConfidenceMap()[:, crop].astype(np.float32) / 255.0
+        keep = (conf > 0) & (filtered >= 0)
+        return np.where(keep, filtered, np.nan).astype(np.float32), np.where(keep, conf, 0).astype(np.float32)
+    diff = lr_consistency(d_l, d_r)
+    keep = diff <= config.lr_max_diff_px
+    # consistent within tolerance -> confidence in [exp(-1), 1], decaying with the left-right disagreement
+    conf = np.where(keep, np.exp(-(diff / max(config.lr_max_diff_px, 1e-3)) ** 2), 0)
+    return np.where(keep, d_l, np.nan).astype(np.float32), conf.astype(np.float32)
+
+
+def _confidence_to_wide(conf_tele: np.ndarray, disp_wide: np.ndarray, rig: TeleWideRig) -> np.ndarray:
+    """Resample a tele-grid confidence onto the wide frame like the disparity (validity-weighted);
+    0 outside the tele FOV and where the disparity is NaN."""
+    out = np.zeros(rig.wide_hw, np.float32)
+    out[rig.slices] = np.nan_to_num(resize_map(np.where(conf_tele > 0, conf_tele, np.nan), rig.rect_hw))
+    return np.where(np.isfinite(disp_wide), np.clip(out, 0, 1), 0).astype(np.float32)
+
+
+def classical_stereo(wide: np.ndarray, tele: np.ndarray, rig: TeleWideRig,
+                     config: SgbmConfig = SgbmConfig()) -> tuple[np.ndarray, np.ndarray]:
+    """Tele-FOV disparity from a wide/tele pair with SGBM in the T convention.
+
+    Args:
+        wide: (H, W, 3) uint8 RGB wide (left) image, (H, W) = rig.wide_hw.
+        tele: (h, w, 3) uint8 RGB tele (right) image, (h, w) = rig.tele_hw.
+        rig: the tele-wide rig.
+    Returns:
+        (disparity float32 (H, W) in wide pixels, NaN outside the tele FOV and where unmatched;
+         confidence float32 (H, W) in [0, 1], 0 where the disparity is NaN).
+    """
+    for name, img, hw in (("wide", wide, rig.wide_hw), ("tele", tele, rig.tele_hw)):
+        if img.dtype != np.uint8 or img.ndim != 3 or img.shape[:2] != tuple(hw) or img.shape[2] != 3:
+            raise InvalidInput(f"{name} image must be uint8 {tuple(hw)}x3, got {img.dtype} {img.shape}")
+    left, right = normalise_pair(wide_crop_to_tele(wide, rig), tele, config.photometric)
+    ndisp = num_disparities(config.max_disparity_wide_px, rig)
+    disp_tele, conf_tele = sgbm_tele(left, right, ndisp, config)
+    disp_wide = tele_disparity_to_wide(disp_tele, rig)
+    return disp_wide, _confidence_to_wide(conf_tele, disp_wide, rig)

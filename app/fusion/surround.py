@@ -1,0 +1,483 @@
+"""Classical completion of a centre (tele-FOV) disparity estimate to the full wide FOV.
+
+A stereo estimate exists only inside the tele FOV (and has holes there). These functions fill every pixel
+that has no centre estimate from the wide image and the centre estimate alone -- no trained model:
+
+* :func:`row_fill` -- the baseline: the nearest valid centre value in the same row.
+* :func:`background_planes` -- robust planes fitted per horizontal band to the farthest centre disparities
+  (the background) and extended outward; the surround far from the centre is mostly background.
+* :func:`geodesic_fill` -- the nearest centre value along image paths that are expensive across colour
+  edges, so objects cut by the tele border continue outward until their edge; beyond a geodesic distance
+  cut-off the background planes are used.
+* :func:`fgs_fill` -- confidence-weighted Fast Global Smoother propagation (``FGS(d*c) / FGS(c)``).
+* :func:`complete_surround` -- one of the above, chosen by a frozen :class:`CompletionConfig`.
+
+All maps are float32 (H, W) disparities in wide pixels with NaN for "no estimate"; confidences are float32
+(H, W) in [0, 1].
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import cv2
+import numpy as np
+import scipy.sparse as sp
+from scipy.sparse.csgraph import dijkstra
+
+from app.errors import InvalidInput
+from app.fusion.seam import fgs_normalised
+from app.geometry import TeleWideRig
+from app.geometry.resample import resize_map
+
+METHODS = ("row", "planes", "geodesic", "fgs")
+
+
+@dataclass(frozen=True)
+class PlaneConfig:
+    """Background planes.
+
+    Attributes:
+        n_bands: horizontal bands the tele FOV's rows are split into; one plane per band.
+        quantile: the fraction of each band's centre pixels with the smallest disparity taken as background.
+        vertical: 'plane' extends the top/bottom band's plane above/below the tele FOV with its fitted
+            vertical slope; 'constant' holds the value of the FOV's top/bottom row.
+        inlier_px: RANSAC inlier threshold and IRLS (Huber) scale, wide pixels.
+        ransac_iters: RANSAC hypotheses per band (from a fixed seed: the fit is deterministic).
+        behind_penalty: RANSAC score penalty per point behind a hypothesis (see :func:`fit_plane_robust`).
+        min_points: bands with fewer background points borrow the nearest good band's plane.
+        max_points: background points per band are subsampled to this many for speed.
+    """
+
+    n_bands: int = 4
+    quantile: float = 0.35
+    vertical: str = "plane"
+    inlier_px: float = 1.0
+    ransac_iters: int = 64
+    behind_penalty: float = 1.0
+    min_points: int = 30
+    max_points: int = 3000
+
+    def __post_init__(self) -> None:
+        if not (self.n_bands >= 1 and 0 < self.quantile <= 1 and self.inlier_px > 0 and self.min_points >= 3):
+            raise InvalidInput(f"invalid plane config {self}")
+        if self.vertical not in ("plane", "constant"):
+            raise InvalidInput(f"vertical must be 'plane' or 'constant', got {self.vertical!r}")
+
+
+@dataclass(frozen=True)
+class GeodesicConfig:
+    """Geodesic nearest-value fill.
+
+    Attributes:
+        sigma_color: colour difference (RGB, 0-255) that doubles the cost of a step; smaller stops the
+            fill at weaker edges.
+        cutoff_px: geodesic distance (in wide pixels of flat colour) beyond which the planes are used.
+        scale: working scale of the graph search (0.5 = half resolution), for speed.
+        blur_px: Gaussian sigma (wide px) applied to the guide so texture noise does not read as edges.
+    """
+
+    sigma_color: float = 10.0
+    cutoff_px: float = 40.0
+    scale: float = 0.5
+    blur_px: float = 1.0
+
+    def __post_init__(self) -> None:
+        if not (self.sigma_color > 0 and self.cutoff_px >= 0 and 0 < self.scale <= 1 and self.blur_px >= 0):
+            raise InvalidInput(f"invalid geodesic config {self}")
+
+
+@dataclass(frozen=True)
+class FgsFillConfig:
+    """Confidence-weighted FGS propagation.
+
+    Attributes:
+        lam, sigma_color: FGS smoothness weight and guide colour range (0-255).
+        min_support: pixels whose filtered confidence is below this take the fallback (the planes).
+    """
+
+    lam: float = 3000.0
+    sigma_color: float = 8.0
+    min_support: float = 0.02
+
+    def __post_init__(self) -> None:
+        if not (self.lam > 0 and self.sigma_color > 0 and self.min_support >= 0):
+            raise InvalidInput(f"invalid FGS fill config {self}")
+
+
+@dataclass(frozen=True)
+class CompletionConfig:
+    """How :func:`complete_surround` fills the pixels without a centre estimate.
+
+    Attributes:
+        method: 'row' (:func:`row_fill`), 'planes' (:func:`background_planes` alone), 'geodesic' (geodesic
+            fill with the planes beyond the cut-off: the ``prop`` fusion mode) or 'fgs' (:func:`fgs_fill`
+            with the planes where FGS has no support).
+        decay_px: the confidence of a filled pixel is its source's times exp(-distance / decay_px).
+        plane_confidence: the confidence given to pixels filled from the background planes.
+    """
+
+    method: str = "geodesic"
+    planes: PlaneConfig = field(default_factory=PlaneConfig)
+    geodesic: GeodesicConfig = field(default_factory=GeodesicConfig)
+    fgs: FgsFillConfig = field(default_factory=FgsFillConfig)
+    decay_px: float = 50.0
+    plane_confidence: float = 0.1
+
+    def __post_init__(self) -> None:
+        if self.method not in METHODS:
+            raise InvalidInput(f"method must be one of {METHODS}, got {self.method!r}")
+        if not (self.decay_px > 0 and 0 <= self.plane_confidence <= 1):
+            raise InvalidInput(f"invalid completion config {self}")
+
+
+# -- input checks --------------------------------------------------------------------------------------
+
+def _check_centre(centre: np.ndarray, confidence: np.ndarray | None, rig: TeleWideRig) -> tuple[np.ndarray, np.ndarray]:
+    """The centre map as float32 and its confidence (1 where finite if not given), both (H, W)."""
+    d = np.asarray(centre, np.float32)
+    if d.shape != tuple(rig.wide_hw):
+        raise InvalidInput(f"centre map is {d.shape}, the rig's wide image is {tuple(rig.wide_hw)}")
+    if confidence is None:
+        c = np.isfinite(d).astype(np.float32)
+    else:
+        c = np.asarray(confidence, np.float32)
+        if c.shape != d.shape:
+            raise InvalidInput(f"confidence is {c.shape}, the centre map is {d.shape}")
+    return d, np.where(np.isfinite(d), np.clip(c, 0, 1), 0).astype(np.float32)
+
+
+def _check_wide(wide: np.ndarray, rig: TeleWideRig) -> None:
+    if wide.dtype != np.uint8 or wide.shape != tuple(rig.wide_hw) + (3,):
+        raise InvalidInput(f"wide image must be uint8 {tuple(rig.wide_hw)}x3, got {wide.dtype} {wide.shape}")
+
+
+# -- row fill (the baseline) ---------------------------------------------------------------------------
+
+def _nearest_in_rows(valid: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Column of the nearest valid pixel in each pixel's row and its distance; (-1, inf) in empty rows."""
+    h, w = valid.shape
+    cols = np.broadcast_to(np.arange(w), (h, w))
+    left = np.maximum.accumulate(np.where(valid, cols, -1), axis=1)
+    right = np.minimum.accumulate(np.where(valid, cols, w)[:, ::-1], axis=1)[:, ::-1]
+    dist_l = np.where(left >= 0, cols - left, np.inf)
+    dist_r = np.where(right < w, right - cols, np.inf)
+    nearest = np.where(dist_l <= dist_r, left, right)
+    dist = np.minimum(dist_l, dist_r)
+    return np.where(np.isfinite(dist), nearest, -1), dist
+
+
+def _nearest_good_row(good: np.ndarray) -> np.ndarray:
+    """For each row, the nearest row index where ``good`` (a (H,) bool with at least one True) holds."""
+    rows = np.arange(len(good))
+    good_rows = np.flatnonzero(good)
+    pos = np.searchsorted(good_rows, rows)
+    after = good_rows[np.minimum(pos, len(good_rows) - 1)]
+    before = good_rows[np.maximum(pos - 1, 0)]
+    return np.where(np.abs(rows - before) <= np.abs(after - rows), before, after)
+
+
+def row_fill(centre: np.ndarray, rig: TeleWideRig, confidence: np.ndarray | None = None,
+             decay_px: float = 50.0) -> tuple[np.ndarray, np.ndarray]:
+    """Fill every pixel without a centre value with the nearest valid value in its row.
+
+    Rows with no valid value (above and below the tele FOV) copy the filled row nearest to them.
+
+    Args:
+        centre: (H, W) disparity, wide px, NaN = no estimate; (H, W) = rig.wide_hw.
+        confidence: (H, W) in [0, 1] or None (1 wherever ``centre`` is finite).
+        decay_px: filled confidence = source confidence * exp(-distance / decay_px).
+    Returns:
+        (filled float32 (H, W), finite everywhere if any centre value exists, else all NaN;
+         confidence float32 (H, W)).
+    """
+    d, c = _check_centre(centre, confidence, rig)
+    valid = np.isfinite(d)
+    h, w = d.shape
+    if not valid.any():
+        return np.full((h, w), np.nan, np.float32), np.zeros((h, w), np.float32)
+    col, dist = _nearest_in_rows(valid)
+    src_row = _nearest_good_row(valid.any(axis=1))
+    rows = src_row[:, None]
+    cols = col[src_row]
+    dist = dist[src_row] + np.abs(np.arange(h) - src_row)[:, None]
+    filled = d[rows, cols]
+    conf = c[rows, cols] * np.exp(-dist / decay_px)
+    return filled.astype(np.float32), np.where(valid, c, conf).astype(np.float32)
+
+
+# -- background planes ---------------------------------------------------------------------------------
+
+def _plane_design(x: np.ndarray, y: np.ndarray) -> np.ndarray:
+    return np.stack([x, y, np.ones_like(x)], axis=-1)
+
+
+def fit_plane_robust(x: np.ndarray, y: np.ndarray, d: np.ndarray, inlier_px: float, iters: int,
+                     behind_penalty: float = 0.0, seed: int = 0) -> np.ndarray | None:
+    """Robust plane d = a x + b y + c: RANSAC (deterministic, ``seed``) then Huber IRLS on the inliers.
+
+    Hypotheses are scored by MSAC (squared residuals truncated at ``inlier_px``); a point behind a
+    hypothesis (smaller disparity by more than ``inlier_px``) costs ``1 + behind_penalty`` times the
+    truncation: a background surface has nothing behind it, so a nearer object that covers most of the
+    points does not win over the true background.
+    Coordinates are centred internally for conditioning. Returns (a, b, c) in the caller's coordinates, or
+    None when fewer than 3 points are given.
+    """
+    n = len(d)
+    if n < 3:
+        return None
+    mx, my = float(x.mean()), float(y.mean())
+    A = _plane_design(x - mx, y - my)
+    rng = np.random.default_rng(seed)
+    picks = rng.integers(0, n, size=(iters, 3))
+    systems = A[picks]  # (iters, 3, 3)
+    ok = np.abs(np.linalg.det(systems)) > 1e-6
+    if ok.any():
+        hyps = np.linalg.solve(systems[ok], d[picks[ok]][..., None])[..., 0]  # (k, 3)
+        resid = d[:, None] - A @ hyps.T  # (n, k), > 0: the point is in front of the plane
+        # MSAC: truncated squared residuals, so among planes with similar inlier counts the one that fits
+        # its inliers best wins (a slanted plane grazing a narrow strip loses to the flat one)
+        t2 = inlier_px ** 2
+        cost = np.minimum(resid ** 2, t2) + behind_penalty * t2 * (resid <= -inlier_px)
+        best = np.abs(resid[:, int(np.argmin(cost.sum(axis=0)))]) < inlier_px
+    else:  # collinear samples only (e.g. a single row): fall back to all points
+        best = np.ones(n, bool)
+    if best.sum() < 3:
+        best = np.ones(n, bool)
+    Ab, db = A[best], d[best]
+    w = np.ones(len(db))
+    for _ in range(5):
+        sw = np.sqrt(w)[:, None]
+        p, *_ = np.linalg.lstsq(Ab * sw, db * sw[:, 0], rcond=None)
+        r = np.abs(Ab @ p - db)
+        w = np.minimum(1.0, inlier_px / np.maximum(r, 1e-9))  # Huber weights
+    a, b, c0 = p
+    return np.array([a, b, c0 - a * mx - b * my])
+
+
+def _band_planes(d: np.ndarray, valid: np.ndarray, rig: TeleWideRig, config: PlaneConfig) -> tuple[np.ndarray, np.ndarray]:
+    """One plane per band of the tele FOV's rows; returns (planes (n, 3) with NaN rows for failed bands,
+    band centre rows (n,))."""
+    _, y0, _, y1 = rig.tele_rect
+    edges = np.linspace(y0, y1, config.n_bands + 1).round().astype(int)
+    planes = np.full((config.n_bands, 3), np.nan)
+    for k in range(config.n_bands):
+        ys, xs = np.nonzero(valid[edges[k]:edges[k + 1]])
+        vals = d[edges[k]:edges[k + 1]][ys, xs]
+        if len(vals) < config.min_points:
+            continue
+        # by rank, not by a threshold value: ties (e.g. a fronto-parallel object) must not pull in more
+        keep = np.argsort(vals, kind="stable")[: max(3, round(config.quantile * len(vals)))]
+        ys, xs, vals = ys[keep] + edges[k], xs[keep], vals[keep]
+        if len(vals) > config.max_points:  # even subsample: deterministic and spread over the band
+            sel = np.linspace(0, len(vals) - 1, config.max_points).astype(int)
+            ys, xs, vals = ys[sel], xs[sel], vals[sel]
+        if len(vals) >= config.min_points:
+            p = fit_plane_robust(xs.astype(float), ys.astype(float), vals.astype(float),
+                                 config.inlier_px, config.ransac_iters, config.behind_penalty, seed=k)
+            if p is not None:
+                planes[k] = p
+    return planes, (edges[:-1] + edges[1:] - 1) / 2.0
+
+
+def _fill_failed_bands(planes: np.ndarray) -> np.ndarray:
+    """Bands without a plane borrow the nearest band's plane."""
+    good = np.flatnonzero(np.isfinite(planes[:, 0]))
+    nearest = good[np.abs(np.arange(len(planes))[:, None] - good[None, :]).argmin(axis=1)]
+    return planes[nearest]
+
+
+def background_planes(centre: np.ndarray, rig: TeleWideRig, confidence: np.ndarray | None = None,
+                      config: PlaneConfig = PlaneConfig()) -> np.ndarray:
+    """A dense background disparity map from robust planes fitted per horizontal band.
+
+    In each of ``config.n_bands`` bands of the tele FOV's rows, the ``quantile`` of valid centre pixels
+    with the smallest disparity (the farthest: background) is fitted with a plane. Each row's value is the
+    linear blend of the two nearest bands' planes (by band centre), so the map has no steps between bands;
+    rows above/below the FOV use the top/bottom plane (see ``config.vertical``). Values are clipped at 0.
+
+    Args:
+        centre: (H, W) disparity, wide px, NaN = no estimate; (H, W) = rig.wide_hw.
+        confidence: optional (H, W); pixels with confidence 0 are not used.
+    Returns:
+        float32 (H, W) plane disparities everywhere (also inside the tele FOV); all NaN if no band had
+        enough points.
+    """
+    d, c = _check_centre(centre, confidence, rig)
+    valid = np.isfinite(d) & (c > 0)
+    h, w = d.shape
+    planes, centres = _band_planes(d, valid, rig, config)
+    if not np.isfinite(planes[:, 0]).any():
+        return np.full((h, w), np.nan, np.float32)
+    planes = _fill_failed_bands(planes)
+    _, y0, _, y1 = rig.tele_rect
+    rows = np.arange(h, dtype=float)
+    eval_rows = np.clip(rows, y0, y1 - 1) if config.vertical == "constant" else rows
+    # blend weights of each row between consecutive band centres (constant beyond the first/last centre)
+    t = np.interp(rows, centres, np.arange(len(centres), dtype=float))
+    lo = np.floor(t).astype(int)
+    hi = np.minimum(lo + 1, len(centres) - 1)
+    frac = (t - lo)[:, None]
+    xs = np.arange(w, dtype=float)[None, :]
+    yy = eval_rows[:, None]
+
+    def plane_at(k: np.ndarray) -> np.ndarray:
+        p = planes[k]
+        return p[:, 0:1] * xs + p[:, 1:2] * yy + p[:, 2:3]
+
+    out = (1 - frac) * plane_at(lo) + frac * plane_at(hi)
+    return np.maximum(out, 0).astype(np.float32)
+
+
+# -- geodesic fill -------------------------------------------------------------------------------------
+
+def _neighbour_pairs(h: int, w: int):
+    """Yield (a, b, step length) for the 4 forward offsets of the 8-neighbourhood of an (h, w) grid; a and
+    b are flat pixel indices of each neighbouring pair."""
+    idx = np.arange(h * w).reshape(h, w)
+    for dy, dx in ((0, 1), (1, 0), (1, 1), (1, -1)):
+        a = idx[: h - dy, max(0, -dx): w - max(0, dx)]
+        b = idx[dy:, max(0, dx): w - max(0, -dx)]
+        yield a.ravel(), b.ravel(), float(np.hypot(dy, dx))
+
+
+def _geodesic_graph(guide: np.ndarray, target: np.ndarray, sigma_color: float) -> sp.csr_matrix:
+    """Directed 8-neighbour graph whose edges enter only ``target`` pixels (so the search never wanders
+    through the valid centre); an edge costs step length * (1 + colour difference / sigma_color)."""
+    h, w = target.shape
+    g = guide.reshape(-1, guide.shape[-1])
+    t = target.ravel()
+    src, dst, cost = [], [], []
+    for a, b, step in _neighbour_pairs(h, w):
+        c = step * (1.0 + np.linalg.norm(g[a] - g[b], axis=1) / sigma_color)
+        for p, q in ((a, b), (b, a)):
+            into = t[q]
+            src.append(p[into])
+            dst.append(q[into])
+            cost.append(c[into])
+    return sp.csr_matrix((np.concatenate(cost), (np.concatenate(src), np.concatenate(dst))), shape=(h * w, h * w))
+
+
+def geodesic_nearest(wide: np.ndarray, centre: np.ndarray, confidence: np.ndarray,
+                     config: GeodesicConfig) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """For every pixel, the value and confidence of the geodesically nearest centre pixel, and the distance.
+
+    The search runs at ``config.scale`` and stops at the cut-off; results are up-sampled (nearest) to the
+    input size.
+
+    Returns:
+        (value float32 (H, W), NaN beyond the cut-off; confidence float32 (H, W); distance float32 (H, W) in
+         wide pixels, inf beyond the cut-off). Valid centre pixels have distance 0.
+    """
+    h, w = centre.shape
+    sh, sw = max(2, round(h * config.scale)), max(2, round(w * config.scale))
+    d_s = resize_map(centre, (sh, sw))
+    c_s = np.nan_to_num(resize_map(np.where(np.isfinite(centre), confidence, np.nan), (sh, sw)))
+    seeds = np.isfinite(d_s)
+    guide = wide.astype(np.float32)
+    if config.blur_px > 0:
+        guide = cv2.GaussianBlur(guide, (0, 0), config.blur_px)
+    guide = cv2.resize(guide, (sw, sh), interpolation=cv2.INTER_AREA)
+    graph = _geodesic_graph(guide, ~seeds, config.sigma_color * config.scale)
+    # the cost of a step is in working pixels; the cut-off is given in wide pixels
+    dist, _, source = dijkstra(graph, directed=True, indices=np.flatnonzero(seeds), min_only=True,
+                               return_predecessors=True, limit=config.cutoff_px * config.scale)
+    reached = source >= 0
+    val = np.full(sh * sw, np.nan, np.float32)
+    conf = np.zeros(sh * sw, np.float32)
+    val[reached] = d_s.ravel()[source[reached]]
+    conf[reached] = c_s.ravel()[source[reached]]
+    dist = np.where(reached, dist / config.scale, np.inf).astype(np.float32)
+    up = [cv2.resize(a.reshape(sh, sw), (w, h), interpolation=cv2.INTER_NEAREST) for a in (val, conf, dist)]
+    return up[0], up[1], up[2]
+
+
+def geodesic_fill(wide: np.ndarray, centre: np.ndarray, rig: TeleWideRig, confidence: np.ndarray | None = None,
+                  config: GeodesicConfig = GeodesicConfig(), fallback: np.ndarray | None = None,
+                  decay_px: float = 50.0, fallback_confidence: float = 0.1) -> tuple[np.ndarray, np.ndarray]:
+    """Fill pixels without a centre value with the geodesically nearest centre value.
+
+    Paths cost more across colour edges of the (blurred) wide image, so a region keeps the value of the
+    centre pixels it is connected to by similar colour. Pixels farther than ``config.cutoff_px`` take
+    ``fallback`` (e.g. :func:`background_planes`) or stay NaN if none is given.
+
+    Args:
+        wide: (H, W, 3) uint8 RGB; centre: (H, W) disparity, wide px, NaN = no estimate.
+        confidence: optional (H, W) in [0, 1]; fallback: optional (H, W) disparity.
+    Returns:
+        (filled float32 (H, W); confidence float32 (H, W): the source's times exp(-distance / decay_px),
+         ``fallback_confidence`` where the fallback was used, 0 where NaN). Valid centre pixels are unchanged.
+    """
+    _check_wide(wide, rig)
+    d, c = _check_centre(centre, confidence, rig)
+    valid = np.isfinite(d)
+    if not valid.any():
+        out = np.full(d.shape, np.nan, np.float32) if fallback is None else np.asarray(fallback, np.float32)
+        return out, np.where(np.isfinite(out), fallback_confidence, 0).astype(np.float32)
+    val, conf, dist = geodesic_nearest(wide, d, c, config)
+    conf = conf * np.exp(-dist / decay_px)
+    if fallback is not None:
+        use_fb = ~np.isfinite(val) & np.isfinite(fallback)
+        val = np.where(use_fb, fallback, val)
+        conf = np.where(use_fb, fallback_confidence, conf)
+    out = np.where(valid, d, val).astype(np.float32)
+    return out, np.where(valid, c, np.where(np.isfinite(out), conf, 0)).astype(np.float32)
+
+
+# -- FGS fill ------------------------------------------------------------------------------------------
+
+def fgs_fill(wide: np.ndarray, centre: np.ndarray, rig: TeleWideRig, confidence: np.ndarray | None = None,
+             config: FgsFillConfig = FgsFillConfig(), fallback: np.ndarray | None = None,
+             fallback_confidence: float = 0.1) -> tuple[np.ndarray, np.ndarray]:
+    """Fill pixels without a centre value by confidence-weighted FGS: ``FGS(d * c) / FGS(c)``.
+
+    Where the propagated confidence ``FGS(c)`` is below ``config.min_support``, ``fallback`` is used (or
+    NaN if none). Shapes as in :func:`geodesic_fill`; the filled confidence is ``FGS(c)`` clipped to [0, 1].
+    """
+    _check_wide(wide, rig)
+    d, c = _check_centre(centre, confidence, rig)
+    valid = np.isfinite(d)
+    support = cv2.ximgproc.fastGlobalSmootherFilter(np.ascontiguousarray(wide), c, config.lam, config.sigma_color)
+    val = fgs_normalised(wide, d, c, config.lam, config.sigma_color)
+    weak = ~(support >= config.min_support) | ~np.isfinite(val)
+    conf = np.clip(support, 0, 1)
+    if fallback is not None:
+        val = np.where(weak, fallback, val)
+        conf = np.where(weak, fallback_confidence, conf)
+    else:
+        val = np.where(weak, np.nan, val)
+    out = np.where(valid, d, val).astype(np.float32)
+    return out, np.where(valid, c, np.where(np.isfinite(out), conf, 0)).astype(np.float32)
+
+
+# -- the combination -----------------------------------------------------------------------------------
+
+def complete_surround(wide: np.ndarray, centre: np.ndarray, confidence: np.ndarray | None, rig: TeleWideRig,
+                      config: CompletionConfig = CompletionConfig()) -> tuple[np.ndarray, np.ndarray]:
+    """A dense full-FOV disparity map from a centre estimate, with the method of ``config``.
+
+    Valid centre pixels keep their value and confidence; every other pixel (the surround and the centre's
+    holes) is filled.
+
+    Args:
+        wide: (H, W, 3) uint8 RGB wide image, (H, W) = rig.wide_hw.
+        centre: (H, W) float disparity, wide px, NaN = no estimate (e.g. :func:`classical_stereo`'s output).
+        confidence: (H, W) in [0, 1] or None (1 wherever ``centre`` is finite).
+    Returns:
+        (disparity float32 (H, W), finite everywhere when the centre has enough valid pixels -- all NaN when
+         it has none; confidence float32 (H, W) in [0, 1]).
+    """
+    _check_wide(wide, rig)
+    d, c = _check_centre(centre, confidence, rig)
+    if config.method == "row":
+        return row_fill(d, rig, c, config.decay_px)
+    planes = background_planes(d, rig, c, config.planes)
+    if not np.isfinite(planes).all():  # too few centre points for planes: the row fill always works
+        planes, _ = row_fill(d, rig, c, config.decay_px)
+    if config.method == "planes":
+        valid = np.isfinite(d)
+        out = np.where(valid, d, planes).astype(np.float32)
+        return out, np.where(valid, c, np.where(np.isfinite(out), config.plane_confidence, 0)).astype(np.float32)
+    if config.method == "geodesic":
+        return geodesic_fill(wide, d, rig, c, config.geodesic, planes, config.decay_px, config.plane_confidence)
+    return fgs_fill(wide, d, rig, c, config.fgs, planes, config.plane_confidence)

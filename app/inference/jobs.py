@@ -1,0 +1,229 @@
+"""The jobs a worker runs, and :func:`execute`, the only place where job logic lives.
+
+A job is a picklable, frozen description of one request: the uploaded bytes as they came (decoding
+happens here, in the worker, not on the web server's event loop) and the already validated options.
+:func:`execute` decodes, runs the pipeline or the renderer, and encodes the answer. Any host can run
+it: the multiprocessing worker pool of this package, or a Ray Serve replica later, with the same
+:func:`setup` per worker and the same :func:`execute` per job.
+
+Domain errors (``InvalidInput``, ``RigError``, ...) propagate unchanged; the host sends them back to
+the caller as the same class.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import TYPE_CHECKING, Any, Union
+
+import numpy as np
+
+from app.errors import InvalidInput
+
+if TYPE_CHECKING:
+    from app.inference.pipeline import Pipeline
+
+MAP_OUTPUTS = ("disparity", "depth", "confidence")
+SUMMARY_FORMAT = "json"
+UNITS = {"disparity": "px", "depth": "m", "confidence": "1"}
+
+
+@dataclass(frozen=True)
+class Rig:
+    """How to build the rig once the image sizes are known: an explicit rectangle wins over the zoom."""
+
+    zoom: float = 2.0
+    tele_rect: tuple[int, int, int, int] | None = None
+
+
+@dataclass(frozen=True)
+class DisparityJob:
+    """wide, tele: PNG/JPEG bytes. output: disparity (wide px), depth (m; needs focal_px and
+    baseline_m) or confidence ([0, 1]). format: a map format of :mod:`app.formats` or "json"."""
+
+    wide: bytes
+    tele: bytes
+    mode: str
+    stereo: str
+    rig: Rig = Rig()
+    output: str = "disparity"
+    format: str = "png16"
+    focal_px: float | None = None
+    baseline_m: float | None = None
+    max_pixels: int | None = None
+
+
+@dataclass(frozen=True)
+class BokehJob:
+    """wide: PNG/JPEG bytes; then either tele (the disparity is computed with mode/stereo) or a
+    precomputed disparity (.npy, KITTI PNG or PFM bytes, wide-sized). focus_xy in wide pixels;
+    strength/max_radius None use the renderer's defaults. format: "jpeg" or "png"."""
+
+    wide: bytes
+    focus_xy: tuple[int, int]
+    tele: bytes | None = None
+    disparity: bytes | None = None
+    mode: str = "prop"
+    stereo: str = "classical"
+    rig: Rig = Rig()
+    strength: float | None = None
+    max_radius: int | None = None
+    format: str = "jpeg"
+    max_pixels: int | None = None
+
+
+Job = Union[DisparityJob, BokehJob]
+
+
+@dataclass(frozen=True)
+class JobResult:
+    """body: the encoded answer (empty for format=json, whose content is ``summary``)."""
+
+    body: bytes
+    media_type: str
+    filename: str
+    mode: str | None = None
+    stereo: str | None = None
+    models: tuple[str, ...] = ()
+    timings_ms: dict[str, float] = field(default_factory=dict)
+    summary: dict[str, Any] | None = None
+
+
+def setup(store: str | Path, warmup: bool = True) -> Pipeline:
+    """Once per worker: load and verify the model store, build the pipeline, warm every available mode."""
+    from app.inference.pipeline import Pipeline
+    from app.inference.registry import ModelRegistry
+
+    pipeline = Pipeline(ModelRegistry.load(store))
+    if warmup:
+        pipeline.warmup()
+        _warm_codecs()
+    return pipeline
+
+
+def _warm_codecs() -> None:
+    """Decode and encode once, so the first request does not pay for the codecs' lazy imports."""
+    from app.formats import encode_jpeg_rgb, encode_map, encode_png_rgb
+    from app.imaging import decode_image
+
+    img = np.zeros((16, 16, 3), np.uint8)
+    decode_image(encode_png_rgb(img))
+    decode_image(encode_jpeg_rgb(img))
+    for fmt in ("png16", "npy", "pfm", "color"):
+        encode_map(np.ones((16, 16), np.float32), fmt)
+
+
+def execute(pipeline: Pipeline, job: Job) -> JobResult:
+    if isinstance(job, DisparityJob):
+        return _disparity(pipeline, job)
+    if isinstance(job, BokehJob):
+        return _bokeh(pipeline, job)
+    raise TypeError(f"unknown job type {type(job).__name__}")
+
+
+# -- internals ----------------------------------------------------------------------------------------
+class _Clock:
+    def __init__(self) -> None:
+        self.ms: dict[str, float] = {}
+
+    def __call__(self, name: str, fn):
+        t0 = time.perf_counter()
+        out = fn()
+        self.ms[name] = self.ms.get(name, 0.0) + (time.perf_counter() - t0) * 1000
+        return out
+
+
+def _run_pipeline(pipeline: Pipeline, wide: np.ndarray, tele: np.ndarray, rig: Rig, mode: str, stereo: str,
+                  clock: _Clock):
+    from app.geometry import TeleWideRig
+    from app.inference.pipeline import PipelineRequest
+
+    tw_rig = TeleWideRig.for_images(wide.shape[:2], tele.shape[:2], rig.zoom, rig.tele_rect)
+    result = pipeline.run(PipelineRequest(wide, tele, tw_rig, mode, stereo))
+    for k, v in result.timings_ms.items():
+        clock.ms[k] = clock.ms.get(k, 0.0) + v
+    return result
+
+
+def summarize(values: np.ndarray, output: str) -> dict[str, Any]:
+    """Summary statistics of a map over its valid (finite) pixels."""
+    valid = np.isfinite(values)
+    n = int(valid.sum())
+    stats: dict[str, Any] = {"output": output, "unit": UNITS[output], "height": int(values.shape[0]),
+                             "width": int(values.shape[1]), "valid_fraction": n / values.size}
+    if n:
+        v = values[valid].astype(np.float64)
+        p = np.percentile(v, [5, 50, 95])
+        stats.update(min=float(v.min()), max=float(v.max()), mean=float(v.mean()), p5=float(p[0]),
+                     median=float(p[1]), p95=float(p[2]))
+    else:
+        stats.update(min=None, max=None, mean=None, p5=None, median=None, p95=None)
+    return stats
+
+
+def _disparity(pipeline: Pipeline, job: DisparityJob) -> JobResult:
+    from app.formats import EXTENSIONS, MEDIA_TYPES, encode_map
+    from app.geometry import disparity_to_depth_m
+    from app.imaging import decode_image
+
+    clock = _Clock()
+    wide = clock("decode", lambda: decode_image(job.wide, "the wide image", job.max_pixels))
+    tele = clock("decode", lambda: decode_image(job.tele, "the tele image", job.max_pixels))
+    result = _run_pipeline(pipeline, wide, tele, job.rig, job.mode, job.stereo, clock)
+    if job.output == "confidence":
+        values = result.confidence
+    elif job.output == "depth":
+        if job.focal_px is None or job.baseline_m is None:
+            raise InvalidInput("output=depth needs focal_px and baseline_m")
+        values = disparity_to_depth_m(result.disparity, job.focal_px, job.baseline_m)
+    elif job.output == "disparity":
+        values = result.disparity
+    else:
+        raise InvalidInput(f"unknown output {job.output!r}; choose one of {', '.join(MAP_OUTPUTS)}")
+    meta = dict(mode=result.mode, stereo=result.stereo.value, models=tuple(result.models))
+    if job.format == SUMMARY_FORMAT:
+        summary = clock("encode", lambda: summarize(values, job.output))
+        return JobResult(b"", MEDIA_TYPES["json"], f"{job.output}.json", timings_ms=clock.ms, summary=summary,
+                         **meta)
+    try:
+        body = clock("encode", lambda: encode_map(values, job.format))
+    except ValueError as exc:
+        raise InvalidInput(str(exc)) from None
+    return JobResult(body, MEDIA_TYPES[job.format], f"{job.output}{EXTENSIONS[job.format]}",
+                     timings_ms=clock.ms, **meta)
+
+
+def _bokeh(pipeline: Pipeline, job: BokehJob) -> JobResult:
+    from app.formats import encode_jpeg_rgb, encode_png_rgb
+    from app.imaging import decode_disparity, decode_image
+    from app.render import render_bokeh
+
+    if (job.tele is None) == (job.disparity is None):
+        raise InvalidInput("send either a tele image or a precomputed disparity, not both and not neither")
+    clock = _Clock()
+    wide = clock("decode", lambda: decode_image(job.wide, "the wide image", job.max_pixels))
+    meta: dict[str, Any] = {}
+    if job.disparity is not None:
+        disparity = clock("decode", lambda: decode_disparity(job.disparity, "the disparity", job.max_pixels))
+        if disparity.shape != wide.shape[:2]:
+            raise InvalidInput(f"the disparity is {disparity.shape[1]}x{disparity.shape[0]}, the wide image "
+                               f"{wide.shape[1]}x{wide.shape[0]}; they must be the same size")
+    else:
+        tele = clock("decode", lambda: decode_image(job.tele, "the tele image", job.max_pixels))
+        result = _run_pipeline(pipeline, wide, tele, job.rig, job.mode, job.stereo, clock)
+        disparity = result.disparity
+        meta = dict(mode=result.mode, stereo=result.stereo.value, models=tuple(result.models))
+    kwargs: dict[str, Any] = {}
+    if job.strength is not None:
+        kwargs["strength"] = job.strength
+    if job.max_radius is not None:
+        kwargs["max_radius"] = job.max_radius
+    image = clock("render", lambda: render_bokeh(wide, disparity, job.focus_xy, **kwargs))
+    if job.format == "png":
+        body = clock("encode", lambda: encode_png_rgb(image))
+        return JobResult(body, "image/png", "bokeh.png", timings_ms=clock.ms, **meta)
+    if job.format == "jpeg":
+        body = clock("encode", lambda: encode_jpeg_rgb(image))
+        return JobResult(body, "image/jpeg", "bokeh.jpg", timings_ms=clock.ms, **meta)
+    raise InvalidInput(f"unknown bokeh format {job.format!r}; choose jpeg or png")

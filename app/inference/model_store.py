@@ -1,0 +1,148 @@
+"""The on-disk model store: one folder per model version, with weights, a manifest and a model card.
+
+Layout::
+
+    model_store/<name>/<version>/
+        model.safetensors   the weights (safetensors: no pickle, nothing executes on load)
+        manifest.json       architecture, config, preprocessing, sha256, training and measured metrics
+        MODEL_CARD.md       the same facts for people
+
+The manifest is the single source of truth for how a model is built and fed: a request never changes a
+model's architecture. The loader refuses a weights file whose sha256 differs from the manifest's.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+from dataclasses import asdict, dataclass, field
+from pathlib import Path
+from typing import Any
+
+import torch
+from safetensors.torch import load_file, save_file
+
+from app.errors import ModelIntegrityError
+from app.nets.registry import NETWORKS, build_network
+
+WEIGHTS_FILE = "model.safetensors"
+MANIFEST_FILE = "manifest.json"
+CARD_FILE = "MODEL_CARD.md"
+
+
+@dataclass(frozen=True)
+class Preprocessing:
+    """How inputs reach the network; it travels with the weights.
+
+    work_width: the wide image is resized to this width (keeping its aspect) before the network runs,
+        and disparities are scaled back by the inverse factor; 0 runs at the input size.
+    maxdisp: the network's maximum disparity at the working size, in working pixels.
+    input_multiple: H and W are padded to a multiple of this.
+    """
+
+    work_width: int = 640
+    maxdisp: int = 96
+    input_multiple: int = 32
+
+
+@dataclass(frozen=True)
+class Manifest:
+    name: str
+    version: str
+    architecture: str                  # a key of app.nets.registry.NETWORKS
+    profile: str                       # "lite", "paper", "tiny", or "custom"
+    config: dict[str, Any]             # the network Config.to_dict()
+    preprocessing: Preprocessing
+    sha256: str
+    training: dict[str, Any] = field(default_factory=dict)   # data, seeds, steps, command, hardware
+    metrics: dict[str, Any] = field(default_factory=dict)    # measured, with the command that measured them
+    licence: str = "Apache-2.0"
+    notes: str = ""
+
+    @classmethod
+    def from_dict(cls, d: dict[str, Any]) -> Manifest:
+        try:
+            d = dict(d)
+            d["preprocessing"] = Preprocessing(**d.get("preprocessing", {}))
+            return cls(**d)
+        except TypeError as exc:
+            raise ModelIntegrityError(f"malformed manifest: {exc}") from exc
+
+    def to_dict(self) -> dict[str, Any]:
+        return asdict(self)
+
+
+def sha256_file(path: Path) -> str:
+    h = hashlib.sha256()
+    with open(path, "rb") as f:
+        for chunk in iter(lambda: f.read(1 << 20), b""):
+            h.update(chunk)
+    return h.hexdigest()
+
+
+def read_manifest(version_dir: Path) -> Manifest:
+    path = version_dir / MANIFEST_FILE
+    try:
+        raw = json.loads(path.read_text())
+    except (OSError, json.JSONDecodeError) as exc:
+        raise ModelIntegrityError(f"cannot read {path}: {exc}") from exc
+    m = Manifest.from_dict(raw)
+    if m.architecture not in NETWORKS:
+        raise ModelIntegrityError(f"{path}: unknown architecture {m.architecture!r}; known: {sorted(NETWORKS)}")
+    return m
+
+
+def load_network(version_dir: Path, manifest: Manifest | None = None) -> tuple[torch.nn.Module, Manifest]:
+    """Build the network from its manifest, verify the weights' sha256 and load them (eval mode)."""
+    manifest = manifest or read_manifest(version_dir)
+    weights = version_dir / WEIGHTS_FILE
+    if not weights.is_file():
+        raise ModelIntegrityError(f"{weights} is missing")
+    actual = sha256_file(weights)
+    if actual != manifest.sha256:
+        raise ModelIntegrityError(
+            f"{weights}: sha256 {actual} does not match the manifest's {manifest.sha256}; the file is "
+            "corrupt or was replaced, so it is refused")
+    net = build_network(manifest.architecture, manifest.config)
+    state = load_file(str(weights))
+    missing, unexpected = net.load_state_dict(state, strict=False)
+    if missing or unexpected:
+        raise ModelIntegrityError(f"{weights}: weights do not fit the architecture "
+                                  f"(missing {missing[:5]}, unexpected {unexpected[:5]})")
+    return net.eval(), manifest
+
+
+def save_model(store: Path, name: str, version: str, net: torch.nn.Module, architecture: str, profile: str,
+               config: dict[str, Any], preprocessing: Preprocessing, training: dict[str, Any] | None = None,
+               metrics: dict[str, Any] | None = None, notes: str = "") -> Path:
+    """Write a model version into the store (weights, manifest with sha256, model card)."""
+    vdir = Path(store) / name / version
+    vdir.mkdir(parents=True, exist_ok=True)
+    state = {k: v.detach().contiguous().cpu() for k, v in net.state_dict().items()}
+    save_file(state, str(vdir / WEIGHTS_FILE))
+    manifest = Manifest(name=name, version=version, architecture=architecture, profile=profile, config=config,
+                        preprocessing=preprocessing, sha256=sha256_file(vdir / WEIGHTS_FILE),
+                        training=training or {}, metrics=metrics or {}, notes=notes)
+    write_manifest(vdir, manifest)
+    return vdir
+
+
+def write_manifest(version_dir: Path, manifest: Manifest) -> None:
+    (version_dir / MANIFEST_FILE).write_text(json.dumps(manifest.to_dict(), indent=2, sort_keys=True) + "\n")
+    (version_dir / CARD_FILE).write_text(render_card(manifest))
+
+
+def render_card(m: Manifest) -> str:
+    """The human model card, generated from the manifest so the two never disagree."""
+    lines = [f"# {m.name} {m.version}", "", f"- Architecture: `{m.architecture}`, profile `{m.profile}`",
+             f"- Preprocessing: work width {m.preprocessing.work_width} px, maxdisp {m.preprocessing.maxdisp} "
+             f"(working px), input multiple {m.preprocessing.input_multiple}",
+             f"- Weights sha256: `{m.sha256}`", f"- Licence: {m.licence}", ""]
+    if m.notes:
+        lines += ["## Notes", "", m.notes, ""]
+    lines += ["## Training", ""]
+    lines += [f"- {k}: {json.dumps(v) if not isinstance(v, str) else v}" for k, v in m.training.items()] or ["- (none)"]
+    lines += ["", "## Measured metrics", ""]
+    lines += [f"- {k}: {json.dumps(v) if not isinstance(v, str) else v}" for k, v in m.metrics.items()] or ["- (none yet)"]
+    lines += ["", "## Config", "", "```json", json.dumps(m.config, indent=2, sort_keys=True), "```", ""]
+    return "\n".join(lines)

@@ -1,0 +1,227 @@
+"""The fusion-mode pipeline: one wide/tele pair in, one full-FOV disparity and confidence out.
+
+Each mode of :data:`app.inference.modes.FUSION_MODES` is a composition of a few stages (stereo, the
+single-image branch, the classical completion, RGBD-SHG-SIDENet, SHG-Fusion, decision selection, the
+FGS seam). A :class:`_Run` memoises every stage, so a network output that two stages share is computed
+once per request, and MT-TW-SMNet's shared feature extractor runs once for both of its branches.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass, field
+from functools import cached_property
+
+import numpy as np
+
+from app.errors import InvalidInput, ModelUnavailable
+from app.fusion.classical_stereo import SgbmConfig, classical_stereo
+from app.fusion.decision import decision_select
+from app.fusion.seam import SeamConfig, smooth_seam
+from app.fusion.sparse import sample_sparse
+from app.fusion.decision import Source
+from app.fusion.surround import CompletionConfig, complete_surround
+from app.geometry import TeleWideRig
+from app.inference.modes import FUSION_MODES, MT_TW_SMNET, RGBD_SIDENET, SHG_FUSION, StereoSource
+from app.inference.predictor import MapEstimate
+from app.inference.registry import ModelRegistry
+
+# Which stages of MT-TW-SMNet each mode reads, so that one forward pass computes exactly those.
+_NEEDS_SIDE = {"side", "ds", "ds_fgs"}
+
+
+@dataclass(frozen=True)
+class PipelineRequest:
+    """wide: (H, W, 3) uint8 RGB; tele: (h, w, 3) uint8 RGB; rig: where the tele FOV lies."""
+
+    wide: np.ndarray
+    tele: np.ndarray
+    rig: TeleWideRig
+    mode: str
+    stereo: StereoSource = StereoSource.learned
+
+
+@dataclass(frozen=True)
+class PipelineResult:
+    """disparity: (H, W) float32 in wide pixels, NaN = invalid; confidence: (H, W) float32 in [0, 1]."""
+
+    disparity: np.ndarray
+    confidence: np.ndarray
+    mode: str
+    stereo: StereoSource
+    models: tuple[str, ...]
+    timings_ms: dict[str, float] = field(default_factory=dict)
+
+
+def _select(centre: MapEstimate, surround: MapEstimate, rig: TeleWideRig) -> MapEstimate:
+    disp, source = decision_select(centre.disparity, surround.disparity, rig)
+    conf = np.where(source == Source.centre, centre.confidence,
+                    np.where(source == Source.surround, surround.confidence, 0)).astype(np.float32)
+    return MapEstimate(disp, conf)
+
+
+class Pipeline:
+    """Runs fusion modes with the models of a registry. Stateless between requests."""
+
+    def __init__(self, registry: ModelRegistry, classical: SgbmConfig | None = None,
+                 surround: CompletionConfig | None = None, seam: SeamConfig | None = None) -> None:
+        self.registry = registry
+        self.classical = classical or SgbmConfig()
+        self.surround = surround or CompletionConfig()
+        self.seam = seam or SeamConfig()
+
+    def availability(self, mode: str, stereo: StereoSource | str) -> tuple[bool, str | None]:
+        """Whether ``mode`` can run with ``stereo`` and the loaded models; if not, a reason a person can act on."""
+        if mode not in FUSION_MODES:
+            return False, f"unknown mode {mode!r}; choose one of {', '.join(FUSION_MODES)}"
+        try:
+            stereo = StereoSource(stereo)
+        except ValueError:
+            return False, f"unknown stereo source {stereo!r}; choose learned or classical"
+        missing = [m for m in FUSION_MODES[mode].models(stereo) if not self.registry.has(m)]
+        if not missing:
+            return True, None
+        alternatives = sorted({f"{n} (stereo={s.value})" for n, fm in FUSION_MODES.items() for s in StereoSource
+                               if all(self.registry.has(m) for m in fm.models(s))})
+        hint = f"; modes that work with the loaded models: {', '.join(alternatives)}" if alternatives else ""
+        return False, (f"mode {mode!r} with stereo={stereo.value} needs model(s) {', '.join(missing)}, which "
+                       f"{'is' if len(missing) == 1 else 'are'} not in the model store{hint}")
+
+    def default_stereo(self, mode: str) -> StereoSource:
+        """learned when the mode's learned models are all loaded, else classical."""
+        ok, _ = self.availability(mode, StereoSource.learned)
+        return StereoSource.learned if ok else StereoSource.classical
+
+    def check(self, mode: str, stereo: StereoSource | str) -> None:
+        ok, reason = self.availability(mode, stereo)
+        if ok:
+            return
+        if mode not in FUSION_MODES or stereo not in {s.value for s in StereoSource} | set(StereoSource):
+            raise InvalidInput(reason)
+        raise ModelUnavailable(reason)
+
+    def run(self, request: PipelineRequest) -> PipelineResult:
+        self.check(request.mode, request.stereo)
+        run = _Run(self, request)
+        t0 = time.perf_counter()
+        est = run.mode_output(request.mode)
+        run.timings_ms["pipeline"] = (time.perf_counter() - t0) * 1000
+        return PipelineResult(est.disparity, est.confidence, request.mode, StereoSource(request.stereo),
+                              tuple(run.models_used), dict(run.timings_ms))
+
+    def warmup(self, hw: tuple[int, int] = (96, 320)) -> None:
+        """Runs every available mode once on a small textured pair, so the first request is not slow."""
+        rng = np.random.default_rng(0)
+        wide = rng.integers(0, 255, size=hw + (3,), dtype=np.uint8)
+        rig = TeleWideRig.centred(hw)
+        tele = np.ascontiguousarray(np.repeat(np.repeat(wide[rig.slices], 2, 0), 2, 1)[: hw[0], : hw[1]])
+        rig = TeleWideRig.centred(hw, tele_hw=tele.shape[:2])
+        for mode in FUSION_MODES:
+            for stereo in StereoSource:
+                if self.availability(mode, stereo)[0]:
+                    self.run(PipelineRequest(wide, tele, rig, mode, stereo))
+
+
+class _Run:
+    """The memoised stages of one request."""
+
+    def __init__(self, pipeline: Pipeline, request: PipelineRequest) -> None:
+        self.p = pipeline
+        self.req = request
+        self.rig = request.rig
+        self.learned = StereoSource(request.stereo) == StereoSource.learned
+        self.timings_ms: dict[str, float] = {}
+        self.models_used: list[str] = []
+
+    def _timed(self, name: str, fn):
+        t0 = time.perf_counter()
+        out = fn()
+        self.timings_ms[name] = self.timings_ms.get(name, 0.0) + (time.perf_counter() - t0) * 1000
+        return out
+
+    def _model(self, name: str):
+        pred = self.p.registry.get(name)
+        if pred.tag not in self.models_used:
+            self.models_used.append(pred.tag)
+        return pred
+
+    # -- stages -----------------------------------------------------------------------------------
+    @cached_property
+    def _mt(self) -> tuple[MapEstimate | None, MapEstimate | None]:
+        need_side = self.req.mode in _NEEDS_SIDE
+        need_sm = self.learned and self.req.mode != "side"
+        pred = self._model(MT_TW_SMNET)
+        return self._timed(MT_TW_SMNET, lambda: pred.stereo_and_side(
+            self.req.wide, self.req.tele, self.rig, run_sm=need_sm, run_side=need_side))
+
+    @cached_property
+    def stereo(self) -> MapEstimate:
+        """The stereo estimate: learned over the full wide FOV, classical inside the tele FOV only."""
+        if self.learned:
+            return self._mt[0]
+        disp, conf = self._timed("sgbm", lambda: classical_stereo(self.req.wide, self.req.tele, self.rig,
+                                                                  self.p.classical))
+        return MapEstimate(disp, conf)
+
+    @cached_property
+    def centre(self) -> MapEstimate:
+        """The stereo estimate restricted to the tele FOV (NaN outside)."""
+        inside = self.rig.tele_mask()
+        return MapEstimate(np.where(inside, self.stereo.disparity, np.nan).astype(np.float32),
+                           np.where(inside, self.stereo.confidence, 0).astype(np.float32))
+
+    @cached_property
+    def side(self) -> MapEstimate:
+        return self._mt[1]
+
+    @cached_property
+    def completion(self) -> MapEstimate:
+        """The classical completion of the centre over the whole wide FOV."""
+        disp, conf = self._timed("completion", lambda: complete_surround(
+            self.req.wide, self.centre.disparity, self.centre.confidence, self.rig, self.p.surround))
+        return MapEstimate(disp, conf)
+
+    @cached_property
+    def rgbd(self) -> MapEstimate:
+        pred = self._model(RGBD_SIDENET)
+        sparse, valid = sample_sparse(self.centre.disparity, self.rig)
+        cfg = pred.manifest.config
+        prior = self.completion.disparity if cfg.get("prior_channel") else None
+        return self._timed(RGBD_SIDENET, lambda: pred.side_net(self.req.wide, sparse, valid, prior))
+
+    @cached_property
+    def dense_stereo(self) -> MapEstimate:
+        """A stereo map with values everywhere, as SHG-Fusion expects: the learned stereo branch, or the
+        classical completion of SGBM when the source is classical."""
+        return self.stereo if self.learned else self.completion
+
+    @cached_property
+    def shg(self) -> MapEstimate:
+        pred = self._model(SHG_FUSION)
+        return self._timed(SHG_FUSION, lambda: pred.fuse(self.rgbd.disparity, self.dense_stereo.disparity,
+                                                         self.req.wide))
+
+    # -- modes ------------------------------------------------------------------------------------
+    def mode_output(self, mode: str) -> MapEstimate:
+        rig = self.rig
+        if mode == "sm":
+            return self.stereo
+        if mode == "side":
+            return self.side
+        if mode == "ds":
+            return _select(self.centre, self.side, rig)
+        if mode == "ds_fgs":
+            ds = _select(self.centre, self.side, rig)
+            smooth = self._timed("fgs", lambda: smooth_seam(self.req.wide, ds.disparity, rig, self.p.seam))
+            return MapEstimate(smooth, ds.confidence)
+        if mode == "prop":
+            return _select(self.centre, self.completion, rig)
+        if mode == "rgbd":
+            return self.rgbd
+        if mode == "rgbd_ds":
+            return _select(self.centre, self.rgbd, rig)
+        if mode == "shg":
+            return self.shg
+        if mode == "full":
+            return _select(self.centre, self.shg, rig)
+        raise InvalidInput(f"unknown mode {mode!r}")

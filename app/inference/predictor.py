@@ -1,0 +1,132 @@
+"""Thin inference wrappers around one network: preprocess, forward under inference_mode, postprocess.
+
+A predictor owns the preprocessing its manifest states: the wide image is resized to the working width,
+disparity inputs are converted to working pixels, everything is padded to the input multiple, and
+outputs come back unpadded, resized to the wide image and in wide pixels. The pipeline, the evaluation
+CLI and the benchmarks all go through these objects, so a model is always fed the way it was trained.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import cv2
+import numpy as np
+import torch
+
+from app.geometry import InputPadder, TeleWideRig, tele_to_wide_frame
+from app.geometry.resample import resize_map
+from app.inference.model_store import Manifest
+
+
+@dataclass(frozen=True)
+class MapEstimate:
+    """A dense estimate in the wide frame: disparity (H, W) float32 wide px and confidence (H, W) in [0, 1]."""
+
+    disparity: np.ndarray
+    confidence: np.ndarray
+
+
+def image_tensor(image: np.ndarray) -> torch.Tensor:
+    """(H, W, 3) uint8 RGB -> (1, 3, H, W) float32 in [0, 1]."""
+    return torch.from_numpy(np.ascontiguousarray(image)).permute(2, 0, 1).float().div_(255.0).unsqueeze(0)
+
+
+def map_tensor(values: np.ndarray) -> torch.Tensor:
+    """(H, W) float32 -> (1, 1, H, W), NaN replaced by 0 (the networks' 'no value')."""
+    return torch.from_numpy(np.nan_to_num(np.asarray(values, np.float32), nan=0.0)).unsqueeze(0).unsqueeze(0)
+
+
+class Predictor:
+    """One loaded network with its manifest's preprocessing."""
+
+    def __init__(self, net: torch.nn.Module, manifest: Manifest) -> None:
+        self.net = net.eval()
+        self.manifest = manifest
+        self.pre = manifest.preprocessing
+
+    @property
+    def tag(self) -> str:
+        return f"{self.manifest.name}@{self.manifest.version}"
+
+    # -- sizes ------------------------------------------------------------------------------------
+    def work_hw(self, wide_hw: tuple[int, int]) -> tuple[int, int]:
+        H, W = wide_hw
+        if self.pre.work_width <= 0:
+            return H, W
+        s = self.pre.work_width / W
+        return max(8, round(H * s)), self.pre.work_width
+
+    def _scale(self, wide_hw: tuple[int, int]) -> float:
+        return self.work_hw(wide_hw)[1] / wide_hw[1]
+
+    def _image(self, image: np.ndarray, hw: tuple[int, int]) -> np.ndarray:
+        if image.shape[:2] == hw:
+            return image
+        interp = cv2.INTER_AREA if hw[1] < image.shape[1] else cv2.INTER_LINEAR
+        return cv2.resize(image, (hw[1], hw[0]), interpolation=interp)
+
+    def _to_work_map(self, values: np.ndarray, hw: tuple[int, int], scale: float) -> np.ndarray:
+        return resize_map(values, hw) * np.float32(scale)
+
+    def _finish(self, out, hw_work: tuple[int, int], padder: InputPadder, wide_hw: tuple[int, int],
+                scale: float) -> MapEstimate:
+        disp = padder.unpad(out.disparity)[0].float().numpy()
+        conf = padder.unpad(out.confidence)[0].float().numpy()
+        H, W = wide_hw
+        disp = cv2.resize(disp, (W, H), interpolation=cv2.INTER_LINEAR) / np.float32(scale)
+        conf = cv2.resize(conf, (W, H), interpolation=cv2.INTER_LINEAR)
+        return MapEstimate(disp.astype(np.float32), np.clip(conf, 0, 1).astype(np.float32))
+
+    # -- the three network kinds --------------------------------------------------------------------
+    @torch.inference_mode()
+    def stereo_and_side(self, wide: np.ndarray, tele: np.ndarray, rig: TeleWideRig, run_sm: bool = True,
+                        run_side: bool = True) -> tuple[MapEstimate | None, MapEstimate | None]:
+        """MT-TW-SMNet in the W convention; the shared extractor runs once for both branches."""
+        wide_hw = wide.shape[:2]
+        hw = self.work_hw(wide_hw)
+        s = self._scale(wide_hw)
+        work_rig = rig.scaled(s, tele_hw=rig.tele_hw)
+        left = image_tensor(self._image(wide, hw))
+        right = image_tensor(tele_to_wide_frame(tele, work_rig))
+        padder = InputPadder(hw, self.pre.input_multiple)
+        left, right = padder.pad(left, right)
+        out = self.net(left, right, run_sm=run_sm, run_side=run_side)
+        sm = self._finish(out.sm, hw, padder, wide_hw, s) if out.sm is not None else None
+        side = self._finish(out.side, hw, padder, wide_hw, s) if out.side is not None else None
+        return sm, side
+
+    @torch.inference_mode()
+    def side_net(self, wide: np.ndarray, sparse: np.ndarray | None = None, valid: np.ndarray | None = None,
+                 prior: np.ndarray | None = None) -> MapEstimate:
+        """RGBD-SHG-SIDENet. ``sparse``/``prior`` are wide-frame disparities in wide px (NaN = none);
+        ``valid`` marks the sparse samples. They are resampled here to the working grid."""
+        wide_hw = wide.shape[:2]
+        hw = self.work_hw(wide_hw)
+        s = self._scale(wide_hw)
+        padder = InputPadder(hw, self.pre.input_multiple)
+        inputs = [image_tensor(self._image(wide, hw))]
+        extra = {}
+        if sparse is not None:
+            v = cv2.resize(valid.astype(np.uint8), (hw[1], hw[0]), interpolation=cv2.INTER_NEAREST).astype(bool)
+            sp = cv2.resize(np.nan_to_num(sparse, nan=0.0), (hw[1], hw[0]), interpolation=cv2.INTER_NEAREST) * s
+            extra["sparse"] = map_tensor(np.where(v, sp, 0.0))
+            extra["valid"] = map_tensor(v.astype(np.float32))
+        if prior is not None:
+            extra["prior"] = map_tensor(self._to_work_map(prior, hw, s))
+        padded = padder.pad(*inputs, *extra.values())
+        out = self.net(padded[0], **dict(zip(extra.keys(), padded[1:])))
+        return self._finish(out, hw, padder, wide_hw, s)
+
+    @torch.inference_mode()
+    def fuse(self, disp_a: np.ndarray, disp_b: np.ndarray, wide: np.ndarray) -> MapEstimate:
+        """SHG-Fusion of two wide-frame disparity maps (wide px), optionally guided by the wide image."""
+        wide_hw = wide.shape[:2]
+        hw = self.work_hw(wide_hw)
+        s = self._scale(wide_hw)
+        padder = InputPadder(hw, self.pre.input_multiple)
+        a, b, img = padder.pad(map_tensor(self._to_work_map(disp_a, hw, s)),
+                               map_tensor(self._to_work_map(disp_b, hw, s)),
+                               image_tensor(self._image(wide, hw)))
+        out = self.net(a, b, image=img)
+        return self._finish(out, hw, padder, wide_hw, s)

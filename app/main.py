@@ -1,0 +1,99 @@
+"""The application factory: ``uvicorn app.main:create_app --factory``.
+
+Nothing heavy happens at import. :func:`create_app` builds the FastAPI app, its middleware and its
+metrics; the lifespan loads and verifies the model registry, starts the worker pool (whose workers
+each load and warm the models; /readyz says when they are done), builds the service, and on shutdown
+lets the workers finish their jobs and stops them.
+"""
+
+from __future__ import annotations
+
+import asyncio
+import logging
+from contextlib import asynccontextmanager
+from typing import Any, Callable
+
+from fastapi import FastAPI
+from fastapi.openapi.utils import get_openapi
+
+from app.api.main import api_router, root_router
+from app.api.metrics import ServiceMetrics
+from app.api.middleware import BodyLimitMiddleware, RequestContextMiddleware
+from app.api.problems import install_problem_handlers
+from app.api.schemas import MapSummary, Problem
+from app.settings import Settings
+
+log = logging.getLogger("app.main")
+
+API_VERSION = "1.0.0"
+DESCRIPTION = (
+    "Full-FOV disparity, depth and synthetic bokeh from a wide and a tele camera (TW-SMNet and its fusion "
+    "modes). Images go as multipart/form-data, options as query parameters. Errors are RFC 9457 "
+    "`application/problem+json`. Every route under `/v1` also answers without the prefix."
+)
+
+
+@asynccontextmanager
+async def lifespan(app: FastAPI):
+    from app.inference import jobs
+    from app.inference.registry import ModelRegistry
+    from app.inference.worker_pool import WorkerPool, WorkerSpec
+    from app.services import jsonlog
+    from app.services.inference import InferenceService
+
+    settings: Settings = app.state.settings
+    jsonlog.configure(settings.log_level)
+    store = settings.model_store.resolve()
+    registry = await asyncio.to_thread(ModelRegistry.load, store)
+    cards = registry.cards()
+    log.info("model store %s: %d loaded, %d refused", store, sum(c.loaded for c in cards),
+             sum(not c.loaded for c in cards), extra={"models": [c.tag for c in cards if c.loaded]})
+    spec = WorkerSpec(str(store), settings.threads_per_worker, settings.warmup, settings.log_level,
+                      execute=app.state.executor or jobs.execute)
+    pool = WorkerPool(spec, settings.workers, settings.queue_size, settings.start_method)
+    pool.start()
+    service = InferenceService(settings, registry, pool)
+    if not any(m.available for m in service.fusion_modes() if m.name == settings.default_mode):
+        log.warning("the default mode %r cannot run with the loaded models; requests without a mode get 409",
+                    settings.default_mode)
+    app.state.service = service
+    app.state.metrics.bind_pool(pool.status)
+    try:
+        yield
+    finally:
+        app.state.metrics.bind_pool(lambda: None)
+        await asyncio.to_thread(pool.stop, settings.shutdown_grace_s)
+        log.info("worker pool stopped")
+
+
+def _openapi(app: FastAPI) -> Callable[[], dict[str, Any]]:
+    def build() -> dict[str, Any]:
+        if app.openapi_schema is None:
+            schema = get_openapi(title=app.title, version=app.version, description=app.description,
+                                 routes=app.routes)
+            components = schema.setdefault("components", {}).setdefault("schemas", {})
+            for model in (Problem, MapSummary):
+                components[model.__name__] = model.model_json_schema(ref_template="#/components/schemas/{model}")
+            app.openapi_schema = schema
+        return app.openapi_schema
+    return build
+
+
+def create_app(settings: Settings | None = None, *, executor: Callable[[Any, Any], Any] | None = None) -> FastAPI:
+    """The service. ``executor`` replaces :func:`app.inference.jobs.execute` in the workers (a module-level
+    function, pickled by name); tests use it to wrap jobs with delays."""
+    settings = settings or Settings()
+    app = FastAPI(title="Tele-wide depth and bokeh", version=API_VERSION, description=DESCRIPTION,
+                  lifespan=lifespan)
+    app.state.settings = settings
+    app.state.executor = executor
+    app.state.metrics = ServiceMetrics()
+    app.include_router(api_router, prefix="/v1")
+    app.include_router(api_router, include_in_schema=False)  # the unversioned alias of /v1
+    app.include_router(root_router)
+    install_problem_handlers(app)
+    # Added last = outermost: the request id exists before the body limit can refuse a request.
+    app.add_middleware(BodyLimitMiddleware, max_bytes=settings.max_upload_bytes)
+    app.add_middleware(RequestContextMiddleware, metrics=app.state.metrics)
+    app.openapi = _openapi(app)  # type: ignore[method-assign]
+    return app

@@ -1,0 +1,247 @@
+"""The inference service: validates a request cheaply in the web process, hands it to the worker pool
+as one job, and returns the job's result with its timings. It knows nothing of HTTP; it raises domain
+errors, which :mod:`app.api.problems` maps to statuses.
+
+What is checked here, before any pixel is decoded: the mode and stereo source against the loaded
+models, the option combinations, the images' declared kind and size (so a decompression bomb never
+reaches a decoder), the rig geometry from those sizes, the focus point and the renderer's numbers.
+The worker then decodes, runs and encodes (:func:`app.inference.jobs.execute`).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import Any
+
+from app.errors import InvalidInput, ModelUnavailable
+from app.geometry import TeleWideRig
+from app.imaging import ImageInfo, probe_disparity, probe_image
+from app.inference.jobs import MAP_OUTPUTS, SUMMARY_FORMAT, BokehJob, DisparityJob, JobResult, Rig
+from app.inference.modes import FUSION_MODES, StereoSource
+from app.inference.registry import ModelCard, ModelRegistry
+from app.inference.worker_pool import PoolStatus, WorkerPool
+from app.settings import Settings
+
+MAP_FORMATS = ("png16", "npy", "pfm", "color")
+DISPARITY_FORMATS = MAP_FORMATS + (SUMMARY_FORMAT,)
+BOKEH_FORMATS = ("jpeg", "png")
+
+
+@dataclass(frozen=True)
+class DisparityRequest:
+    wide: bytes
+    tele: bytes
+    mode: str | None = None
+    stereo: str | None = None
+    zoom: float = 2.0
+    tele_rect: str | None = None
+    format: str | None = None
+    output: str = "disparity"
+    confidence: bool = False
+    focal_px: float | None = None
+    baseline_m: float | None = None
+    request_id: str = ""
+
+
+@dataclass(frozen=True)
+class BokehRequest:
+    wide: bytes
+    focus_x: float
+    focus_y: float
+    tele: bytes | None = None
+    disparity: bytes | None = None
+    strength: float | None = None
+    max_radius: float | None = None
+    mode: str | None = None
+    stereo: str | None = None
+    zoom: float = 2.0
+    tele_rect: str | None = None
+    format: str = "jpeg"
+    request_id: str = ""
+
+
+@dataclass(frozen=True)
+class ServiceResult:
+    result: JobResult
+    queue_ms: float
+    inference_ms: float
+    output: str | None = None
+    disparity_source: str | None = None   # bokeh only: computed | upload
+
+
+@dataclass(frozen=True)
+class StereoAvailability:
+    available: bool
+    reason: str | None
+    models: tuple[str, ...]
+
+
+@dataclass(frozen=True)
+class ModeInfo:
+    name: str
+    description: str
+    paper_row: str
+    models: tuple[str, ...]
+    available: bool
+    reason: str | None
+    stereo: dict[str, StereoAvailability]
+
+
+def parse_tele_rect(text: str | None) -> tuple[int, int, int, int] | None:
+    """"x0,y0,x1,y1" in wide pixels (half-open) -> a tuple, or None for no rectangle."""
+    if text is None or text.strip() == "":
+        return None
+    parts = [p.strip() for p in text.split(",")]
+    try:
+        values = tuple(int(p) for p in parts)
+    except ValueError:
+        values = ()
+    if len(values) != 4:
+        raise InvalidInput(f"tele_rect must be four integers 'x0,y0,x1,y1' in wide pixels, got {text!r}")
+    return values  # type: ignore[return-value]
+
+
+def _positive(name: str, v: float | None) -> float | None:
+    if v is not None and not (math.isfinite(v) and v > 0):
+        raise InvalidInput(f"{name} must be a positive finite number, got {v!r}")
+    return v
+
+
+class InferenceService:
+    """One per app: the registry (for model cards and availability), the pool, the default mode."""
+
+    def __init__(self, settings: Settings, registry: ModelRegistry, pool: WorkerPool) -> None:
+        from app.inference.pipeline import Pipeline
+
+        self.settings = settings
+        self.registry = registry
+        self.pool = pool
+        # Used only to answer availability questions here; the workers hold their own pipelines.
+        self._pipeline = Pipeline(registry)
+        self._default_mode = settings.default_mode
+
+    # -- modes and models ------------------------------------------------------------------------
+    @property
+    def default_mode(self) -> str:
+        return self._default_mode
+
+    def resolve(self, mode: str | None, stereo: str | None) -> tuple[str, str]:
+        """The mode (service default if None) and stereo source (learned when the mode's learned models
+        are loaded, else classical, if None); raises InvalidInput or ModelUnavailable."""
+        mode = mode or self._default_mode
+        if mode not in FUSION_MODES:
+            raise InvalidInput(f"unknown mode {mode!r}; choose one of {', '.join(FUSION_MODES)}")
+        if stereo is None:
+            stereo = self._pipeline.default_stereo(mode).value
+        self._pipeline.check(mode, stereo)
+        return mode, StereoSource(stereo).value
+
+    def fusion_modes(self) -> list[ModeInfo]:
+        out = []
+        for name, fm in FUSION_MODES.items():
+            per = {}
+            for s in StereoSource:
+                ok, reason = self._pipeline.availability(name, s)
+                per[s.value] = StereoAvailability(ok, reason, fm.models(s))
+            available = any(a.available for a in per.values())
+            default_stereo = self._pipeline.default_stereo(name).value
+            reason = None if available else "; ".join(f"stereo={k}: {v.reason}" for k, v in per.items())
+            out.append(ModeInfo(name, fm.description, fm.paper_row, per[default_stereo].models, available,
+                                reason, per))
+        return out
+
+    def set_default_mode(self, mode: str) -> str:
+        """Later requests without a mode get ``mode``; 409 when no stereo source can run it."""
+        if mode not in FUSION_MODES:
+            raise InvalidInput(f"unknown mode {mode!r}; choose one of {', '.join(FUSION_MODES)}")
+        reasons = [self._pipeline.availability(mode, s) for s in StereoSource]
+        if not any(ok for ok, _ in reasons):
+            raise ModelUnavailable(f"mode {mode!r} cannot be the default: "
+                                   + "; ".join(r for _, r in reasons if r))
+        self._default_mode = mode
+        return mode
+
+    def models(self) -> list[ModelCard]:
+        return self.registry.cards()
+
+    def pool_status(self) -> PoolStatus:
+        return self.pool.status()
+
+    # -- requests ----------------------------------------------------------------------------------
+    def _probe(self, data: bytes, what: str) -> ImageInfo:
+        return probe_image(data, what, self.settings.max_pixels)
+
+    def _rig(self, wide: ImageInfo, tele: ImageInfo, zoom: float, tele_rect: str | None) -> Rig:
+        rect = parse_tele_rect(tele_rect)
+        TeleWideRig.for_images(wide.hw, tele.hw, zoom, rect)  # raises RigError with the reason
+        return Rig(float(zoom), rect)
+
+    async def _run(self, job: Any, request_id: str) -> tuple[JobResult, float, float]:
+        outcome = await self.pool.run(job, self.settings.request_timeout_s, request_id)
+        return outcome.result, outcome.queue_ms, outcome.run_ms
+
+    async def disparity(self, req: DisparityRequest) -> ServiceResult:
+        output = req.output
+        if output not in MAP_OUTPUTS[:2]:
+            raise InvalidInput(f"unknown output {output!r}; choose disparity or depth")
+        if req.confidence:
+            if output == "depth":
+                raise InvalidInput("confidence=true returns the confidence map; it cannot be combined with "
+                                   "output=depth")
+            output = "confidence"
+        _positive("focal_px", req.focal_px)
+        _positive("baseline_m", req.baseline_m)
+        if output == "depth" and (req.focal_px is None or req.baseline_m is None):
+            raise InvalidInput("output=depth needs both focal_px (wide pixels) and baseline_m (metres)")
+        fmt = req.format or ("png16" if output == "disparity" else "npy")
+        if fmt not in DISPARITY_FORMATS:
+            raise InvalidInput(f"unknown format {fmt!r}; choose one of {', '.join(DISPARITY_FORMATS)}")
+        if fmt == "png16" and output != "disparity":
+            unit = "metres" if output == "depth" else "a confidence in [0, 1]"
+            raise InvalidInput(f"format=png16 is KITTI's disparity encoding (value = disparity x 256, "
+                               f"1/256 px steps); {output} is {unit} and would lose its precision, so it is "
+                               "refused: use npy, pfm, color or json")
+        mode, stereo = self.resolve(req.mode, req.stereo)
+        wide = self._probe(req.wide, "the wide image")
+        tele = self._probe(req.tele, "the tele image")
+        rig = self._rig(wide, tele, req.zoom, req.tele_rect)
+        job = DisparityJob(req.wide, req.tele, mode, stereo, rig, output, fmt, req.focal_px, req.baseline_m,
+                           self.settings.max_pixels)
+        result, queue_ms, run_ms = await self._run(job, req.request_id)
+        return ServiceResult(result, queue_ms, run_ms, output=output)
+
+    async def bokeh(self, req: BokehRequest) -> ServiceResult:
+        from app.render import MAX_RADIUS_LIMIT
+        from app.render.focus import check_focus_xy
+
+        if req.format not in BOKEH_FORMATS:
+            raise InvalidInput(f"unknown format {req.format!r}; choose one of {', '.join(BOKEH_FORMATS)}")
+        if (req.tele is None) == (req.disparity is None):
+            raise InvalidInput("send either a tele image (the disparity is computed) or a precomputed "
+                               "disparity (.npy or KITTI 16-bit PNG), not both and not neither")
+        if req.strength is not None and not (math.isfinite(req.strength) and req.strength >= 0):
+            raise InvalidInput(f"strength must be a finite number >= 0, got {req.strength!r}")
+        if req.max_radius is not None and not (math.isfinite(req.max_radius)
+                                               and 0 <= req.max_radius <= MAX_RADIUS_LIMIT):
+            raise InvalidInput(f"max_radius must be a number in [0, {MAX_RADIUS_LIMIT:g}] pixels, "
+                               f"got {req.max_radius!r}")
+        wide = self._probe(req.wide, "the wide image")
+        focus = check_focus_xy((req.focus_x, req.focus_y), wide.hw)
+        common = dict(focus_xy=focus, strength=req.strength, max_radius=req.max_radius, format=req.format,
+                      max_pixels=self.settings.max_pixels)
+        if req.disparity is not None:
+            hw = probe_disparity(req.disparity, "the disparity", self.settings.max_pixels)
+            if hw != wide.hw:
+                raise InvalidInput(f"the disparity is {hw[1]}x{hw[0]}, the wide image {wide.width}x{wide.height}; "
+                                   "they must be the same size")
+            job = BokehJob(req.wide, disparity=req.disparity, **common)
+            source = "upload"
+        else:
+            mode, stereo = self.resolve(req.mode, req.stereo)
+            tele = self._probe(req.tele, "the tele image")
+            rig = self._rig(wide, tele, req.zoom, req.tele_rect)
+            job = BokehJob(req.wide, tele=req.tele, mode=mode, stereo=stereo, rig=rig, **common)
+            source = "computed"
+        result, queue_ms, run_ms = await self._run(job, req.request_id)
+        return ServiceResult(result, queue_ms, run_ms, disparity_source=source)

@@ -1,0 +1,90 @@
+"""Service settings, read from ``TW_*`` environment variables (or passed to ``create_app``).
+
+The defaults serve the repository's ``model_store/`` with no configuration. Validators refuse values
+that cannot work (no workers, a zero timeout, an unknown fusion mode) at start-up, with a message that
+names the variable, instead of failing later on a request.
+"""
+
+from __future__ import annotations
+
+import logging
+import math
+import multiprocessing
+import os
+from pathlib import Path
+from typing import Literal
+
+from pydantic import Field, field_validator, model_validator
+from pydantic_settings import BaseSettings, SettingsConfigDict
+
+from app.inference.modes import DEFAULT_MODE, FUSION_MODES
+
+log = logging.getLogger(__name__)
+
+#: ``model_store/`` beside the ``app`` package, i.e. at the repository root in a checkout.
+DEFAULT_MODEL_STORE = Path(__file__).resolve().parent.parent / "model_store"
+
+
+class Settings(BaseSettings):
+    """Everything the service reads at start-up; every field is also ``TW_<FIELD>`` in the environment."""
+
+    model_config = SettingsConfigDict(env_prefix="TW_", extra="forbid", frozen=True)
+
+    model_store: Path = Field(DEFAULT_MODEL_STORE, description="The model store folder (model_store/<name>/<version>/).")
+    # One worker with two threads on the 2-core target: one copy of the models in memory, and a
+    # single request uses both cores (convolutions and the classical stages are multi-threaded), which
+    # halves the latency a client sees. Two single-threaded workers trade that for throughput under
+    # load and for crash isolation; set TW_WORKERS=2 TW_THREADS_PER_WORKER=1 for that.
+    workers: int = Field(1, ge=1, le=64, description="Worker processes; each loads every model once.")
+    threads_per_worker: int = Field(2, ge=1, le=256, description="torch/OpenCV threads inside each worker.")
+    queue_size: int = Field(8, ge=0, le=10_000,
+                            description="Jobs that may wait for a free worker; one more gets 503 at once.")
+    request_timeout_s: float = Field(60.0, gt=0, le=3600,
+                                     description="A request waiting or running longer gets 504; a job still "
+                                                 "waiting by then is dropped, never run.")
+    max_upload_bytes: int = Field(64 * 1024 * 1024, ge=1024,
+                                  description="Limit on a request body, checked while it streams in.")
+    max_pixels: int = Field(4096 * 4096, ge=64 * 64,
+                            description="Limit on the pixels an image declares in its header, checked "
+                                        "before it is decoded.")
+    default_mode: str = Field(DEFAULT_MODE, description="Fusion mode of requests that do not name one.")
+    start_method: Literal["spawn", "forkserver", "fork"] = Field(
+        "spawn", description="multiprocessing start method of the workers (spawn: no inherited torch state).")
+    warmup: bool = Field(True, description="Each worker runs every available mode once before it is ready.")
+    shutdown_grace_s: float = Field(10.0, ge=0, le=600,
+                                    description="How long a worker may finish its job when the service stops.")
+    log_level: Literal["DEBUG", "INFO", "WARNING", "ERROR"] = "INFO"
+
+    @field_validator("default_mode")
+    @classmethod
+    def _known_mode(cls, v: str) -> str:
+        if v not in FUSION_MODES:
+            raise ValueError(f"unknown fusion mode {v!r}; choose one of {', '.join(FUSION_MODES)}")
+        return v
+
+    @field_validator("request_timeout_s", "shutdown_grace_s")
+    @classmethod
+    def _finite(cls, v: float) -> float:
+        if not math.isfinite(v):
+            raise ValueError("must be a finite number of seconds")
+        return v
+
+    @field_validator("start_method")
+    @classmethod
+    def _start_method_exists(cls, v: str) -> str:
+        if v not in multiprocessing.get_all_start_methods():
+            raise ValueError(f"start method {v!r} is not available here; "
+                             f"choose one of {', '.join(multiprocessing.get_all_start_methods())}")
+        return v
+
+    @model_validator(mode="after")
+    def _store_exists(self) -> Settings:
+        # The default store may be absent in an installed package (the classical modes still work);
+        # a store someone named and that is not there is a typo, so it is refused.
+        if "model_store" in self.model_fields_set and not self.model_store.is_dir():
+            raise ValueError(f"model_store {str(self.model_store)!r} is not a folder")
+        cores = os.cpu_count() or 1
+        if self.workers * self.threads_per_worker > 2 * cores:
+            log.warning("workers x threads_per_worker = %d oversubscribes the %d cores",
+                        self.workers * self.threads_per_worker, cores)
+        return self

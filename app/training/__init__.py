@@ -1,0 +1,1 @@
+"""Training: configuration, prepared data, per-architecture tasks, losses and the trainer."""

@@ -1,0 +1,85 @@
+"""The training configuration: one frozen dataclass, loaded from YAML. The trainer reads nothing else."""
+
+from __future__ import annotations
+
+from dataclasses import asdict, dataclass, field, fields
+from pathlib import Path
+from typing import Any
+
+import yaml
+
+
+@dataclass(frozen=True)
+class DataConfig:
+    """Synthetic tele-wide data. ``cache_dir`` holds prepared samples (see app.training.prepared);
+    ``n_train``/``n_val`` count samples; validation seeds never overlap training seeds."""
+
+    cache_dir: str = "data/prepared"
+    families: tuple[str, ...] = ("street", "indoor", "layers")
+    hw: tuple[int, int] = (128, 384)
+    zoom: float = 2.0
+    n_train: int = 2000
+    n_val: int = 48
+
+
+@dataclass(frozen=True)
+class LossConfig:
+    """kind: 'huber' (the paper: Huber, delta 1) or 'huber_d1' (Huber plus the smooth D1 surrogate).
+    ``d1_weight`` weighs the surrogate; ``side_weight`` is the paper's alpha for MT-TW-SMNet."""
+
+    kind: str = "huber"
+    d1_weight: float = 1.0
+    side_weight: float = 1.0
+
+
+@dataclass(frozen=True)
+class TrainConfig:
+    name: str                                  # the model_store name, e.g. "rgbd-shg-sidenet"
+    architecture: str                          # a key of app.nets.registry.NETWORKS
+    profile: str = "lite"
+    overrides: dict[str, Any] = field(default_factory=dict)  # merged into the profile's config dict
+    version: str = "0.1.0"
+    run_dir: str = "runs/rgbd"
+    store: str = "model_store"
+    seed: int = 0
+    steps: int = 4000
+    batch_size: int = 4
+    lr: float = 1e-3
+    weight_decay: float = 1e-4
+    warmup_steps: int = 100
+    grad_clip: float = 1.0
+    val_every: int = 250
+    log_every: int = 25
+    threads: int = 2
+    device: str = "auto"                       # auto -> cuda when present, else cpu
+    work_width: int = 384                      # the deployed Preprocessing.work_width (= data width)
+    sparse_source: str = "gt"                  # rgbd: sample the centre from 'gt' (paper) or 'sgbm'
+    surround_sample_prob: float = 0.0          # rgbd: chance a sample also gets 12 % surround samples
+    upstream: dict[str, str] = field(default_factory=dict)   # shg-fusion: model_store names of its inputs
+    data: DataConfig = field(default_factory=DataConfig)
+    loss: LossConfig = field(default_factory=LossConfig)
+
+    def to_dict(self) -> dict[str, Any]:
+        return asdict(self)
+
+
+def _build(cls, raw: dict[str, Any]):
+    known = {f.name: f for f in fields(cls)}
+    unknown = set(raw) - set(known)
+    if unknown:
+        raise ValueError(f"unknown {cls.__name__} keys: {sorted(unknown)}")
+    kwargs = {}
+    for k, v in raw.items():
+        if k == "data":
+            v = _build(DataConfig, v)
+        elif k == "loss":
+            v = _build(LossConfig, v)
+        elif k in ("families", "hw") and isinstance(v, list):
+            v = tuple(v)
+        kwargs[k] = v
+    return cls(**kwargs)
+
+
+def load_train_config(path: str | Path) -> TrainConfig:
+    raw = yaml.safe_load(Path(path).read_text()) or {}
+    return _build(TrainConfig, raw)

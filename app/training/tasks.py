@@ -1,0 +1,102 @@
+"""What one training step feeds each architecture, and what it scores.
+
+A task turns a batch of prepared samples into the network's inputs, exactly as the predictor builds
+them at inference, and returns the output the loss and the validation metric read.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import torch
+from torch import Tensor
+
+from app.nets.outputs import NetOutput
+from app.training.config import TrainConfig
+
+TELE_RATE = 0.20      # the paper's sparse sampling rates, RGBD-SHG-SIDENet
+SURROUND_RATE = 0.12
+
+
+@dataclass
+class StepOutput:
+    main: NetOutput               # the output scored by validation D1
+    extra: NetOutput | None = None  # MT-TW-SMNet's SIDE branch, scored by the loss only
+
+
+def sparse_samples(source: Tensor, source_valid: Tensor, tele_mask: Tensor, surround: Tensor,
+                   generator: torch.Generator) -> tuple[Tensor, Tensor]:
+    """Random sparse samples of ``source`` (B, H, W): 20 % of the tele pixels, and 12 % of the surround
+    for the batch items where ``surround`` (B,) is True. Returns (sparse (B,1,H,W), valid (B,1,H,W))."""
+    u = torch.rand(source.shape, generator=generator, device="cpu").to(source.device)
+    rate = torch.where(tele_mask, torch.tensor(TELE_RATE, device=source.device),
+                       torch.where(surround[:, None, None], torch.tensor(SURROUND_RATE, device=source.device),
+                                   torch.tensor(0.0, device=source.device)))
+    valid = (u < rate) & source_valid
+    return (source * valid).unsqueeze(1), valid.float().unsqueeze(1)
+
+
+class Task:
+    def __init__(self, cfg: TrainConfig, net: torch.nn.Module, upstream: dict[str, torch.nn.Module] | None = None):
+        self.cfg = cfg
+        self.net = net
+        self.upstream = upstream or {}
+
+    def __call__(self, batch: dict[str, Tensor], generator: torch.Generator) -> StepOutput:
+        raise NotImplementedError
+
+
+class StereoTask(Task):
+    """MT-TW-SMNet: wide + W-convention tele; both branches are scored (L_SM + alpha L_SIDE)."""
+
+    def __call__(self, batch, generator):
+        out = self.net(batch["wide"], batch["tele_w"], run_sm=True, run_side=True)
+        return StepOutput(out.sm, out.side)
+
+
+class SideTask(Task):
+    """RGBD-SHG-SIDENet: wide + sparse centre samples (+ validity) (+ the classical completion prior)."""
+
+    def inputs(self, batch, generator) -> dict[str, Tensor]:
+        ncfg = self.net.cfg
+        kwargs: dict[str, Tensor] = {}
+        if getattr(ncfg, "sparse_channel", False):
+            if self.cfg.sparse_source == "gt":
+                src, src_valid = batch["disparity"], batch["valid"]
+            else:
+                src, src_valid = batch["sgbm"], batch["sgbm_valid"]
+            b = src.shape[0]
+            surround = torch.rand(b, generator=generator) < self.cfg.surround_sample_prob
+            sparse, valid = sparse_samples(src, src_valid, batch["tele_mask"], surround.to(src.device), generator)
+            kwargs["sparse"] = sparse
+            if getattr(ncfg, "validity_channel", False):
+                kwargs["valid"] = valid
+        if getattr(ncfg, "prior_channel", False):
+            kwargs["prior"] = batch["completion"].unsqueeze(1)
+        return kwargs
+
+    def __call__(self, batch, generator):
+        return StepOutput(self.net(batch["wide"], **self.inputs(batch, generator)))
+
+
+class FusionTask(Task):
+    """SHG-Fusion on the outputs of the trained (frozen) MT-TW-SMNet and RGBD-SHG-SIDENet."""
+
+    def __call__(self, batch, generator):
+        mt, side = self.upstream["mt-tw-smnet"], self.upstream["rgbd-shg-sidenet"]
+        with torch.no_grad():
+            sm = mt(batch["wide"], batch["tele_w"], run_sm=True, run_side=False).sm.disparity
+            centre = torch.where(batch["tele_mask"], sm, torch.zeros_like(sm))
+            src_valid = batch["tele_mask"]
+            sparse, valid = sparse_samples(centre, src_valid, batch["tele_mask"],
+                                           torch.zeros(sm.shape[0], dtype=torch.bool, device=sm.device), generator)
+            kwargs = {"sparse": sparse}
+            if getattr(side.cfg, "validity_channel", False):
+                kwargs["valid"] = valid
+            if getattr(side.cfg, "prior_channel", False):
+                kwargs["prior"] = batch["completion"].unsqueeze(1)
+            rgbd = side(batch["wide"], **kwargs).disparity
+        return StepOutput(self.net(rgbd.unsqueeze(1), sm.unsqueeze(1), image=batch["wide"]))
+
+
+TASKS = {"mt-tw-smnet": StereoTask, "rgbd-shg-sidenet": SideTask, "shg-fusion": FusionTask}

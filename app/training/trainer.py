@@ -1,0 +1,242 @@
+"""One trainer for every network: config in, checkpoints and a model_store entry out.
+
+Exact resume: the data order and every random draw are functions of (seed, step), so a run resumed
+from ``last.pt`` continues with exactly the batches it would have seen. Checkpoints are plain state
+dicts, loaded with ``torch.load(weights_only=True)``. The best checkpoint by validation D1 (not by loss:
+a smooth loss rewards a blurry average, D1 rewards being right on part of the image) is written to the
+model store in the format the service loads unchanged.
+"""
+
+from __future__ import annotations
+
+import csv
+import json
+import math
+import platform
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import torch
+from tqdm import tqdm
+
+from app.inference.model_store import Preprocessing, load_network, save_model
+from app.inference.registry import latest_versions
+from app.nets.registry import build_network, network_config
+from app.training import losses
+from app.training.config import TrainConfig
+from app.training.prepared import load_prepared, prepare_split, sample_path
+from app.training.tasks import TASKS, StepOutput
+
+
+def pick_device(name: str) -> torch.device:
+    if name == "auto":
+        return torch.device("cuda" if torch.cuda.is_available() else "cpu")
+    return torch.device(name)
+
+
+class PreparedDataset:
+    """Prepared samples of one split as batches of tensors, indexed deterministically."""
+
+    def __init__(self, cache_dir: Path, split: str, n: int, maxdisp: int) -> None:
+        self.paths = [sample_path(cache_dir, split, i) for i in range(n)]
+        missing = [p for p in self.paths if not p.exists()]
+        if missing:
+            raise FileNotFoundError(f"{len(missing)} prepared samples missing, e.g. {missing[0]}")
+        self.maxdisp = maxdisp
+        self._cache: dict[int, dict[str, torch.Tensor]] = {}
+
+    def __len__(self) -> int:
+        return len(self.paths)
+
+    def item(self, i: int) -> dict[str, torch.Tensor]:
+        if i not in self._cache:  # a few thousand small samples fit in memory; decode each once
+            z = load_prepared(self.paths[i])
+            gt = z["disparity"]
+            valid = np.isfinite(gt) & (gt > 0) & (gt < self.maxdisp)
+            sgbm = z["sgbm"]
+            x0, y0, x1, y1 = z["tele_rect"]
+            tele_mask = np.zeros(gt.shape, bool)
+            tele_mask[y0:y1, x0:x1] = True
+            self._cache[i] = {
+                "wide": torch.from_numpy(z["wide"]).permute(2, 0, 1).contiguous(),
+                "tele_w": torch.from_numpy(z["tele_w"]).permute(2, 0, 1).contiguous(),
+                "disparity": torch.from_numpy(np.where(valid, gt, 0).astype(np.float32)),
+                "valid": torch.from_numpy(valid),
+                "sgbm": torch.from_numpy(np.nan_to_num(sgbm, nan=0.0).astype(np.float32)),
+                "sgbm_valid": torch.from_numpy(np.isfinite(sgbm)),
+                "completion": torch.from_numpy(np.nan_to_num(z["completion"], nan=0.0).astype(np.float32)),
+                "tele_mask": torch.from_numpy(tele_mask),
+            }
+        return self._cache[i]
+
+    def batch(self, indices, device: torch.device) -> dict[str, torch.Tensor]:
+        items = [self.item(int(i)) for i in indices]
+        out = {k: torch.stack([it[k] for it in items]).to(device) for k in items[0]}
+        out["wide"] = out["wide"].float() / 255.0
+        out["tele_w"] = out["tele_w"].float() / 255.0
+        return out
+
+
+def batch_indices(seed: int, step: int, batch_size: int, n: int) -> np.ndarray:
+    """The sample indices of ``step``: epochs are seeded permutations, so any step can be recomputed."""
+    per_epoch = max(1, n // batch_size)
+    epoch, k = divmod(step, per_epoch)
+    perm = np.random.default_rng([seed, epoch]).permutation(n)
+    return perm[k * batch_size:(k + 1) * batch_size]
+
+
+def lr_at(cfg: TrainConfig, step: int) -> float:
+    """Linear warm-up, then cosine decay to 5 % of the peak."""
+    if step < cfg.warmup_steps:
+        return cfg.lr * (step + 1) / cfg.warmup_steps
+    t = (step - cfg.warmup_steps) / max(1, cfg.steps - cfg.warmup_steps)
+    return cfg.lr * (0.05 + 0.95 * 0.5 * (1 + math.cos(math.pi * min(1.0, t))))
+
+
+def step_loss(cfg: TrainConfig, out: StepOutput, batch: dict[str, torch.Tensor], maxdisp: int) -> torch.Tensor:
+    """The main output's loss, plus alpha times the SIDE branch's for MT-TW-SMNet (paper Eq. 5)."""
+    gt, valid = batch["disparity"], batch["valid"]
+    kw = {"maxdisp": maxdisp, "kind": cfg.loss.kind, "d1_weight": cfg.loss.d1_weight}
+    loss = losses.output_loss(out.main, gt, valid, **kw)
+    if out.extra is not None:
+        loss = loss + cfg.loss.side_weight * losses.output_loss(out.extra, gt, valid, **kw)
+    return loss
+
+
+@torch.no_grad()
+def validate(task, data: PreparedDataset, device: torch.device, seed: int) -> dict[str, float]:
+    """Pixel-weighted D1 and EPE of the main output over the validation split, plus the same for the
+    classical completion (the bar a correction model has to clear)."""
+    task.net.eval()
+    wrong = total = 0
+    wrong_prior = 0
+    err_sum = 0.0
+    gen = torch.Generator().manual_seed(seed)
+    for i in range(len(data)):
+        b = data.batch([i], device)
+        pred = task(b, gen).main.disparity
+        gt, valid = b["disparity"], b["valid"]
+        for est, acc in ((pred, "model"), (b["completion"], "prior")):
+            e = (est - gt).abs()
+            bad = (e > 3) & (e > 0.05 * gt) & valid
+            if acc == "model":
+                wrong += int(bad.sum())
+                err_sum += float(e[valid].sum())
+            else:
+                wrong_prior += int(bad.sum())
+        total += int(valid.sum())
+    task.net.train()
+    return {"val_d1": wrong / max(1, total), "val_epe": err_sum / max(1, total),
+            "val_d1_completion": wrong_prior / max(1, total)}
+
+
+def _load_upstream(cfg: TrainConfig, device: torch.device) -> dict[str, torch.nn.Module]:
+    out = {}
+    versions = latest_versions(Path(cfg.store))
+    for role, name in cfg.upstream.items():
+        if name not in versions:
+            raise FileNotFoundError(f"upstream model {name!r} is not in {cfg.store}; train it first")
+        net, _ = load_network(versions[name])
+        out[role] = net.to(device).eval()
+    return out
+
+
+def train(cfg: TrainConfig, resume: bool = False, max_minutes: float | None = None,
+          config_path: str | None = None) -> Path:
+    torch.set_num_threads(cfg.threads)
+    device = pick_device(cfg.device)
+    run = Path(cfg.run_dir)
+    run.mkdir(parents=True, exist_ok=True)
+    (run / "config.json").write_text(json.dumps(cfg.to_dict(), indent=2))
+
+    d = cfg.data
+    prepare_split(Path(d.cache_dir), "train", d.n_train, d.families, d.hw, d.zoom)
+    prepare_split(Path(d.cache_dir), "val", d.n_val, d.families, d.hw, d.zoom)
+    net_cfg = network_config(cfg.architecture, cfg.profile).to_dict()
+    net_cfg.update(cfg.overrides)
+    torch.manual_seed(cfg.seed)
+    net = build_network(cfg.architecture, net_cfg).to(device).train()
+    maxdisp, multiple = int(net.cfg.maxdisp), int(net.cfg.input_multiple)
+    train_data = PreparedDataset(Path(d.cache_dir), "train", d.n_train, maxdisp)
+    val_data = PreparedDataset(Path(d.cache_dir), "val", d.n_val, maxdisp)
+    task = TASKS[cfg.architecture](cfg, net, _load_upstream(cfg, device))
+    opt = torch.optim.AdamW(net.parameters(), lr=cfg.lr, weight_decay=cfg.weight_decay)
+
+    step, best, elapsed = 0, {"val_d1": float("inf")}, 0.0
+    ckpt = run / "last.pt"
+    if resume and ckpt.exists():
+        state = torch.load(ckpt, map_location=device, weights_only=True)
+        net.load_state_dict(state["model"])
+        opt.load_state_dict(state["optim"])
+        step, best, elapsed = int(state["step"]), json.loads(state["best"]), float(state["elapsed_s"])
+        print(f"resumed {run} at step {step} (best val D1 {best['val_d1']:.4f})")
+
+    log_path = run / "log.csv"
+    new_log = not log_path.exists() or not resume
+    log_f = open(log_path, "w" if new_log else "a", newline="")
+    log = csv.writer(log_f)
+    if new_log:
+        log.writerow(["step", "loss", "lr", "val_d1", "val_epe", "val_d1_completion", "elapsed_s"])
+
+    def save_checkpoint() -> None:
+        tmp = run / "last.pt.tmp"
+        torch.save({"model": net.state_dict(), "optim": opt.state_dict(), "step": step,
+                    "best": json.dumps(best), "elapsed_s": elapsed}, tmp)
+        tmp.replace(ckpt)
+
+    def export(metrics: dict[str, float]) -> None:
+        save_model(Path(cfg.store), cfg.name, cfg.version, net, cfg.architecture, cfg.profile, net_cfg,
+                   Preprocessing(cfg.work_width, maxdisp, multiple),
+                   training={"data": f"synthetic tele-wide scenes, families {list(d.families)}, {d.hw[0]}x{d.hw[1]}, "
+                                     f"zoom {d.zoom}; train split samples 0..{d.n_train - 1}, val 0..{d.n_val - 1} "
+                                     "(app.synth.split_seeds)",
+                             "steps": step, "batch_size": cfg.batch_size, "lr": cfg.lr, "loss": cfg.loss.kind,
+                             "sparse_source": cfg.sparse_source, "seed": cfg.seed,
+                             "command": f"python -m app train --config {config_path or '<config.yaml>'} --resume",
+                             "hardware": f"{platform.machine()} {device.type}, {cfg.threads} threads",
+                             "train_minutes": round(elapsed / 60, 1)},
+                   metrics={k: round(v, 4) for k, v in metrics.items()})
+
+    t_start = time.time() - elapsed
+    bar = tqdm(total=cfg.steps, initial=step, desc=f"train {cfg.name}", unit="step", file=sys.stdout)
+    running = []
+    while step < cfg.steps:
+        for g in opt.param_groups:
+            g["lr"] = lr_at(cfg, step)
+        gen = torch.Generator().manual_seed(cfg.seed * 1_000_003 + step)
+        batch = train_data.batch(batch_indices(cfg.seed, step, cfg.batch_size, len(train_data)), device)
+        out = task(batch, gen)
+        loss = step_loss(cfg, out, batch, maxdisp)
+        opt.zero_grad(set_to_none=True)
+        loss.backward()
+        torch.nn.utils.clip_grad_norm_(net.parameters(), cfg.grad_clip)
+        opt.step()
+        step += 1
+        elapsed = time.time() - t_start
+        running.append(float(loss.detach()))
+        bar.update()
+        val = {}
+        if step % cfg.val_every == 0 or step == cfg.steps:
+            val = validate(task, val_data, device, cfg.seed)
+            if val["val_d1"] < best["val_d1"]:
+                best = dict(val, step=step)
+                export(val)
+            bar.set_postfix(loss=f"{np.mean(running):.3f}", val_d1=f"{val['val_d1']:.4f}",
+                            prior=f"{val['val_d1_completion']:.4f}")
+        if step % cfg.log_every == 0 or val:
+            log.writerow([step, round(float(np.mean(running)), 5), lr_at(cfg, step - 1), val.get("val_d1", ""),
+                          val.get("val_epe", ""), val.get("val_d1_completion", ""), round(elapsed, 1)])
+            log_f.flush()
+            running = []
+        if step % cfg.val_every == 0:
+            save_checkpoint()
+        if max_minutes is not None and elapsed > max_minutes * 60:
+            print(f"\nstopping at step {step} after {elapsed / 60:.1f} min (--max-minutes)")
+            break
+    save_checkpoint()
+    bar.close()
+    log_f.close()
+    print(f"best val D1 {best['val_d1']:.4f} at step {best.get('step')}; checkpoint {ckpt}")
+    return ckpt

@@ -1,0 +1,87 @@
+"""openapi.yaml is the contract: it must equal what the app serves. Regenerate it with
+``python -m app.api.export_openapi`` after an intended API change."""
+
+from __future__ import annotations
+
+import json
+
+import pytest
+import yaml
+
+from app.api.export_openapi import OPENAPI_PATH, main
+from app.main import create_app
+from app.settings import Settings
+
+
+def test_openapi_yaml_matches_the_app():
+    committed = yaml.safe_load(OPENAPI_PATH.read_text())
+    served = json.loads(json.dumps(create_app(Settings()).openapi()))
+    assert committed == served, "openapi.yaml is out of date: run python -m app.api.export_openapi"
+    assert main(["--check"]) == 0
+
+
+def test_contract_content():
+    doc = yaml.safe_load(OPENAPI_PATH.read_text())
+    paths = doc["paths"]
+    assert set(paths) == {"/v1/disparity", "/v1/bokeh", "/v1/fusion-modes", "/v1/fusion-modes/default",
+                          "/v1/models", "/healthz", "/readyz", "/metrics"}
+    post = paths["/v1/disparity"]["post"]
+    assert set(post["requestBody"]["content"]) == {"multipart/form-data"}
+    assert {p["name"] for p in post["parameters"]} == {"mode", "stereo", "zoom", "tele_rect", "format", "output",
+                                                      "confidence", "focal_px", "baseline_m"}
+    ok = post["responses"]["200"]
+    assert {"X-Request-ID", "X-Fusion-Mode", "X-Stereo-Source", "X-Models", "Server-Timing",
+            "Content-Disposition"} <= set(ok["headers"])
+    for status in ("409", "413", "415", "422", "503", "504"):
+        assert "application/problem+json" in post["responses"][status]["content"]
+    bokeh = {p["name"]: p for p in paths["/v1/bokeh"]["post"]["parameters"]}
+    assert bokeh["focus_x"]["required"] and bokeh["focus_y"]["required"]
+    assert "Problem" in doc["components"]["schemas"] and "MapSummary" in doc["components"]["schemas"]
+
+
+def test_check_fails_on_a_stale_file(tmp_path):
+    stale = tmp_path / "openapi.yaml"
+    stale.write_text("openapi: 3.1.0\npaths: {}\n")
+    assert main(["--check", "--out", str(stale)]) == 1
+    assert main(["--out", str(stale)]) == 0 and main(["--check", "--out", str(stale)]) == 0
+
+
+@pytest.mark.parametrize("kwargs,needle", [
+    ({"workers": 0}, "workers"),
+    ({"threads_per_worker": 0}, "threads_per_worker"),
+    ({"queue_size": -1}, "queue_size"),
+    ({"request_timeout_s": 0}, "request_timeout_s"),
+    ({"request_timeout_s": float("inf")}, "request_timeout_s"),
+    ({"max_upload_bytes": 10}, "max_upload_bytes"),
+    ({"max_pixels": 100}, "max_pixels"),
+    ({"default_mode": "magic"}, "unknown fusion mode"),
+    ({"start_method": "teleport"}, "start_method"),
+    ({"model_store": "/no/such/folder"}, "is not a folder"),
+    ({"no_such_setting": 1}, "no_such_setting"),
+])
+def test_settings_refuse_nonsense(kwargs, needle):
+    from pydantic import ValidationError
+
+    with pytest.raises(ValidationError) as e:
+        Settings(**kwargs)
+    assert needle in str(e.value)
+
+
+def test_settings_from_environment(monkeypatch, tmp_path):
+    monkeypatch.setenv("TW_MODEL_STORE", str(tmp_path))
+    monkeypatch.setenv("TW_WORKERS", "2")
+    monkeypatch.setenv("TW_DEFAULT_MODE", "sm")
+    monkeypatch.setenv("TW_REQUEST_TIMEOUT_S", "12.5")
+    s = Settings()
+    assert (s.model_store, s.workers, s.default_mode, s.request_timeout_s) == (tmp_path, 2, "sm", 12.5)
+    monkeypatch.setenv("TW_WORKERS", "zero")
+    with pytest.raises(ValueError):
+        Settings()
+
+
+def test_settings_defaults_serve_the_shipped_store():
+    from pathlib import Path
+
+    s = Settings()
+    assert s.model_store == Path(__file__).resolve().parents[2] / "model_store"
+    assert s.default_mode == "prop" and s.workers * s.threads_per_worker == 2 and s.start_method == "spawn"

@@ -1,0 +1,157 @@
+"""The worker pool through HTTP: backpressure (503 + Retry-After), timeouts (504, the job dropped),
+and a worker killed mid-job (a 5xx for its request, the others unaffected, /readyz honest, recovery).
+
+The slow jobs come from ``api_fakes.sleepy_execute``, which sleeps for the seconds a request id names
+before running the real job."""
+
+from __future__ import annotations
+
+import asyncio
+import os
+import re
+import signal
+import threading
+import time
+from multiprocessing import Pipe
+
+import pytest
+
+from api_fakes import sleepy_execute
+from conftest import running_app, wait_ready
+from helpers import assert_problem, files
+
+pytestmark = pytest.mark.anyio
+
+URL = "/v1/disparity?mode=prop&stereo=classical&format=json"
+
+
+def counter(metrics_text: str, name: str) -> float:
+    m = re.search(rf"^{re.escape(name)} ([0-9.e+]+)$", metrics_text, re.M)
+    assert m, name
+    return float(m.group(1))
+
+
+@pytest.fixture(scope="module")
+async def slow(empty_store):
+    """One worker, one waiting slot, a 3 s timeout."""
+    async with running_app(executor=sleepy_execute, model_store=empty_store, workers=1, queue_size=1,
+                           request_timeout_s=3.0) as (_, client):
+        yield client
+
+
+@pytest.fixture(scope="module")
+async def crashy(empty_store):
+    """Two workers, so one can die while the other serves."""
+    async with running_app(executor=sleepy_execute, model_store=empty_store, workers=2, queue_size=4,
+                           request_timeout_s=60.0) as (app, client):
+        yield app, client
+
+
+async def test_backpressure(slow, pair):
+    async def one(i):
+        return await slow.post(URL, files=files(pair), headers={"X-Request-ID": f"bp{i}-sleep=0.8"})
+
+    rs = await asyncio.gather(*(one(i) for i in range(5)))
+    ok = [r for r in rs if r.status_code == 200]
+    busy = [r for r in rs if r.status_code == 503]
+    assert len(ok) == 2 and len(busy) == 3, [r.status_code for r in rs]  # one running + one waiting
+    for r in busy:
+        assert_problem(r, 503, "queue is full")
+        assert int(r.headers["retry-after"]) >= 1
+    for r in ok:
+        assert r.json()["mode"] == "prop"
+    queued = max(ok, key=lambda r: r.json()["queue_ms"])
+    assert queued.json()["queue_ms"] > 500  # it waited for the first one
+    text = (await slow.get("/metrics")).text
+    assert counter(text, "tw_rejections_total") >= 3
+    assert 'tw_requests_total{endpoint="/v1/disparity",mode="prop",status="503"} 3.0' in text
+    # Capacity comes back once the queue drains.
+    assert (await slow.post(URL, files=files(pair))).status_code == 200
+
+
+async def test_timeout_drops_the_waiting_job(slow, pair):
+    before = (await slow.get("/metrics")).text
+    done0 = counter(before, 'tw_jobs_total{outcome="completed"}')
+    dropped0 = counter(before, 'tw_jobs_total{outcome="dropped"}')
+    t0 = time.monotonic()
+    running, waiting = await asyncio.gather(
+        slow.post(URL, files=files(pair), headers={"X-Request-ID": "long-sleep=4.5"}),
+        slow.post(URL, files=files(pair), headers={"X-Request-ID": "victim"}))
+    elapsed = time.monotonic() - t0
+    assert 2.9 < elapsed < 4.4, elapsed  # both answered at the 3 s timeout, not after the 4.5 s job
+    assert_problem(running, 504, "did not finish")
+    assert_problem(waiting, 504, "dropped")
+    # Let the long job end: the waiting one must never run afterwards.
+    await asyncio.sleep(max(0.0, 4.5 - (time.monotonic() - t0)) + 1.0)
+    after = (await slow.get("/metrics")).text
+    assert counter(after, 'tw_jobs_total{outcome="dropped"}') == dropped0 + 1
+    assert counter(after, 'tw_jobs_total{outcome="completed"}') == done0 + 1  # the long one only
+    assert counter(after, "tw_workers_busy") == 0
+    assert (await slow.post(URL, files=files(pair))).status_code == 200
+
+
+async def test_worker_crash_is_contained_and_recovered(crashy, pair):
+    app, client = crashy
+    pool = app.state.service.pool
+    victim_task = asyncio.create_task(
+        client.post(URL, files=files(pair), headers={"X-Request-ID": "victim-sleep=20"}))
+    bystander_task = asyncio.create_task(
+        client.post(URL, files=files(pair), headers={"X-Request-ID": "bystander-sleep=1.5"}))
+    deadline = time.monotonic() + 10
+    victim = None
+    while victim is None:
+        assert time.monotonic() < deadline, pool.status()
+        victim = next((w for w in pool.status().workers if w.request_id == "victim-sleep=20"), None)
+        await asyncio.sleep(0.02)
+    os.kill(victim.pid, signal.SIGKILL)
+    r = await victim_task
+    assert_problem(r, 500, "died", "SIGKILL", "replaced")
+    assert r.json()["type"].endswith("/worker-crashed")
+    ready = await client.get("/readyz")
+    assert ready.status_code == 503 and ready.json()["ready"] is False
+    states = {w["index"]: w["state"] for w in ready.json()["workers"]}
+    assert states[victim.index] in ("dead", "starting")
+    assert (await bystander_task).status_code == 200  # the other worker carried on
+    await wait_ready(client, 120)
+    st = (await client.get("/readyz")).json()
+    assert st["ready"] is True and st["workers"][victim.index]["restarts"] == 1
+    assert st["workers"][victim.index]["pid"] != victim.pid
+    rs = await asyncio.gather(*(client.post(URL, files=files(pair)) for _ in range(3)))
+    assert [r.status_code for r in rs] == [200, 200, 200]
+    text = (await client.get("/metrics")).text
+    assert counter(text, 'tw_jobs_total{outcome="crashed"}') == 1
+    assert counter(text, "tw_worker_restarts_total") == 1
+
+
+# -- the worker loop itself, in-process: a job that arrives after its deadline is skipped ---------------
+def _setup(store, warmup):
+    return "state"
+
+
+def _execute(state, job):
+    return ("ran", job)
+
+
+async def test_worker_skips_a_job_past_its_deadline():
+    import cv2
+    import torch
+
+    from app.inference.worker_pool import WorkerSpec, _worker_main
+
+    threads = (torch.get_num_threads(), cv2.getNumThreads())  # the loop sets them; put them back after
+
+    parent, child = Pipe()
+    spec = WorkerSpec("unused", threads=1, warmup=False, setup=_setup, execute=_execute)
+    t = threading.Thread(target=_worker_main, args=(child, 0, spec), daemon=True)
+    t.start()
+    assert parent.recv()[0] == "ready"
+    parent.send((1, time.monotonic() - 1, "late", "job-1"))
+    parent.send((2, time.monotonic() + 60, "on-time", "job-2"))
+    assert parent.recv() == ("expired", 1, 0.0)
+    kind, job_id, _, result = parent.recv()
+    assert (kind, job_id, result) == ("ok", 2, ("ran", "job-2"))
+    parent.send(None)
+    t.join(5)
+    assert not t.is_alive()
+    torch.set_num_threads(threads[0])
+    cv2.setNumThreads(threads[1])

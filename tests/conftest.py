@@ -1,0 +1,88 @@
+"""Fixtures shared across the test tree: tiny model stores and a rendered tele-wide pair.
+
+The tiny store holds all three networks in their "tiny" profile with random weights. It is written to
+a temporary folder for the test session only and is never shipped: it exercises loading, sha256
+verification and every fusion mode, not accuracy.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from pathlib import Path
+
+import cv2
+import numpy as np
+import pytest
+
+TEST_VERSION = "0.0.0-test"
+
+
+@pytest.fixture(scope="session")
+def tiny_store(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    import torch
+
+    from app.inference.model_store import Preprocessing, save_model
+    from app.nets.registry import NETWORKS, build_network, network_config
+
+    store = tmp_path_factory.mktemp("tiny_store")
+    torch.manual_seed(0)
+    for name in NETWORKS:
+        cfg = network_config(name, "tiny")
+        config = cfg.to_dict()
+        net = build_network(name, config)
+        save_model(store, name, TEST_VERSION, net, name, "tiny", config,
+                   Preprocessing(work_width=160, maxdisp=int(config["maxdisp"]),
+                                 input_multiple=int(config["input_multiple"])),
+                   training={"data": "none: random initialisation, TEST ONLY"},
+                   notes="Written by tests/conftest.py for the test session; random weights, never shipped.")
+    return store
+
+
+@pytest.fixture(scope="session")
+def empty_store(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    return tmp_path_factory.mktemp("empty_store")
+
+
+@dataclass(frozen=True)
+class Pair:
+    """A rendered pair: the wide image is the left view, the tele image the right view's centred tele
+    rectangle (zoom 2) at twice the wide resolution, so both have the same pixel count; the scene is a
+    fronto-parallel textured plane at ``disparity_px`` wide pixels."""
+
+    wide: np.ndarray
+    tele: np.ndarray
+    disparity_px: float
+
+    def png(self, which: str) -> bytes:
+        return encode(getattr(self, which), ".png")
+
+    def jpeg(self, which: str) -> bytes:
+        return encode(getattr(self, which), ".jpg")
+
+
+def encode(rgb: np.ndarray, ext: str) -> bytes:
+    ok, buf = cv2.imencode(ext, cv2.cvtColor(rgb, cv2.COLOR_RGB2BGR))
+    assert ok
+    return buf.tobytes()
+
+
+def render_pair(hw: tuple[int, int] = (96, 256), disparity_px: int = 3, seed: int = 0) -> Pair:
+    H, W = hw
+    rng = np.random.default_rng(seed)
+    margin = 8 * disparity_px + 8
+    hi = np.zeros((2 * H, 2 * W + margin, 3), np.float32)
+    for scale in (2, 4, 8, 16):  # multi-scale texture, so block matching has something to match
+        small = rng.uniform(0, 255, size=(2 * H // scale + 1, (2 * W + margin) // scale + 1, 3)).astype(np.float32)
+        hi += cv2.resize(small, (hi.shape[1], hi.shape[0]), interpolation=cv2.INTER_CUBIC)
+    hi = np.clip(hi / 4, 0, 255).astype(np.uint8)
+    wide = cv2.resize(hi[:, :2 * W], (W, H), interpolation=cv2.INTER_AREA)
+    rw, rh = W // 2, H // 2
+    x0, y0 = (W - rw) // 2, (H - rh) // 2
+    d = 2 * disparity_px  # tele pixels
+    tele = np.ascontiguousarray(hi[2 * y0:2 * (y0 + rh), 2 * x0 + d:2 * (x0 + rw) + d])
+    return Pair(np.ascontiguousarray(wide), tele, float(disparity_px))
+
+
+@pytest.fixture(scope="session")
+def pair() -> Pair:
+    return render_pair()

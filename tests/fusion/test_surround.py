@@ -1,0 +1,117 @@
+"""Surround completion: dense output, the centre kept, and better than a constant fill on a ground plane."""
+
+import dataclasses
+
+import numpy as np
+import pytest
+
+from app.errors import InvalidInput
+from app.evaluation import evaluate_map
+from app.fusion.classical_stereo import SgbmConfig, classical_stereo
+from app.fusion.surround import (METHODS, CompletionConfig, PlaneConfig, background_planes, complete_surround,
+                                 fit_plane_robust, geodesic_fill, row_fill)
+from app.geometry import TeleWideRig
+
+
+@pytest.fixture(scope="module")
+def ground_centre(ground_scene):
+    """SGBM's centre estimate on the slanted-ground scene, with its confidence."""
+    s = ground_scene
+    return classical_stereo(s.wide, s.tele, s.rig, SgbmConfig(max_disparity_wide_px=24.0))
+
+
+def test_row_fill_hand_case():
+    rig = TeleWideRig.from_rect((9, 10), (3, 3, 7, 7), (4, 4))
+    centre = np.full((9, 10), np.nan, np.float32)
+    centre[3, 3:7] = [1, 2, 3, 4]
+    centre[4, 3:7] = [5, np.nan, np.nan, 8]
+    centre[5, 3:7] = [9, 10, 11, 12]
+    centre[6, 3:7] = np.nan  # a row of the FOV without any estimate
+    filled, conf = row_fill(centre, rig)
+    np.testing.assert_array_equal(filled[3], [1, 1, 1, 1, 2, 3, 4, 4, 4, 4])
+    np.testing.assert_array_equal(filled[4, 3:7], [5, 5, 8, 8])  # holes: nearest in row (ties go left)
+    np.testing.assert_array_equal(filled[0], filled[3])  # rows above copy the top row with values
+    np.testing.assert_array_equal(filled[6], filled[5])  # rows without values copy the nearest row
+    np.testing.assert_array_equal(filled[8], filled[5])
+    assert conf[3, 4] == 1.0 and 0 < conf[0, 0] < conf[3, 0] < 1.0
+
+
+@pytest.mark.parametrize("method", METHODS)
+def test_dense_in_the_surround_and_centre_kept(ground_scene, ground_centre, method):
+    s = ground_scene
+    centre, conf = ground_centre
+    dense, dense_conf = complete_surround(s.wide, centre, conf, s.rig, CompletionConfig(method=method))
+    assert dense.shape == s.rig.wide_hw and dense.dtype == np.float32
+    assert np.isfinite(dense).all()
+    valid = np.isfinite(centre)
+    np.testing.assert_array_equal(dense[valid], centre[valid])
+    np.testing.assert_array_equal(dense_conf[valid], conf[valid])
+    assert np.all((dense_conf >= 0) & (dense_conf <= 1))
+
+
+@pytest.mark.parametrize("method", METHODS)
+def test_beats_a_constant_fill_on_a_ground_plane(ground_scene, ground_centre, method):
+    s = ground_scene
+    centre, conf = ground_centre
+    constant = np.where(np.isfinite(centre), centre, np.nanmedian(centre))
+    base = evaluate_map(constant, s.disparity, s.rig)
+    dense, _ = complete_surround(s.wide, centre, conf, s.rig, CompletionConfig(method=method))
+    r = evaluate_map(dense, s.disparity, s.rig)
+    assert r["epe_sur"] < 0.6 * base["epe_sur"], (r, base)
+    assert r["d1_sur"] < base["d1_sur"], (r, base)
+
+
+def test_planes_recover_the_ground_behind_a_box(ground_scene):
+    s = ground_scene
+    centre = np.where(s.rig.tele_mask(), s.disparity, np.nan)  # exact centre: ground + box
+    planes = background_planes(centre, s.rig, config=PlaneConfig(vertical="plane"))
+    ground = 4.0 + 0.13 * np.arange(s.rig.wide_hw[0])  # the rendered ground, wide px per row
+    err = np.abs(planes - ground[:, None])
+    assert err[s.rig.surround_mask()].max() < 0.5
+
+
+def test_robust_plane_ignores_outliers_and_the_object_in_front():
+    rng = np.random.default_rng(0)
+    x, y = rng.uniform(0, 100, 400), rng.uniform(0, 50, 400)
+    d = 2.0 + 0.05 * x + 0.1 * y
+    d[:150] += 15.0     # 37 % of the points on a nearer object
+    d[150:170] = 0.0    # 5 % gross mismatches behind
+    p = fit_plane_robust(x, y, d, inlier_px=1.0, iters=64, behind_penalty=1.0)
+    np.testing.assert_allclose(p, [0.05, 0.1, 2.0], atol=1e-6)
+
+
+def test_geodesic_fill_follows_colour_not_columns():
+    """Above the FOV a colour boundary leans left, so a wedge above the left region's columns has the
+    right region's colour (and disparity). Copying the FOV's top row puts the left value there; the
+    geodesic fill follows the colour."""
+    H, W = 64, 96
+    rig = TeleWideRig.centred((H, W), 2.0)
+    x0, y0, x1, y1 = rig.tele_rect
+    cols, rows = np.meshgrid(np.arange(W), np.arange(H))
+    boundary = W // 2 - np.maximum(y0 - rows, 0)  # vertical in the FOV, leaning left above it
+    left_region = cols < boundary
+    wide = np.where(left_region[..., None], [200, 60, 40], [40, 80, 200]).astype(np.uint8)
+    truth = np.where(left_region, 10.0, 30.0).astype(np.float32)
+    centre = np.where(rig.tele_mask(), truth, np.nan).astype(np.float32)
+    filled, _ = geodesic_fill(wide, centre, rig, config=dataclasses.replace(
+        CompletionConfig().geodesic, cutoff_px=200.0, scale=1.0))
+    rowed, _ = row_fill(centre, rig)
+    wedge = (rows < y0) & (cols >= boundary) & (cols < W // 2) & (cols >= x0)
+    assert wedge.sum() > 50
+    assert np.all(truth[wedge] == 30.0)
+    assert np.mean(filled[wedge] == 30.0) > 0.95
+    assert np.mean(rowed[wedge] == 10.0) > 0.95  # the baseline gets the wedge wrong
+
+
+def test_no_centre_values_gives_no_estimate():
+    rig = TeleWideRig.centred((32, 48), 2.0)
+    wide = np.zeros((32, 48, 3), np.uint8)
+    dense, conf = complete_surround(wide, np.full((32, 48), np.nan, np.float32), None, rig)
+    assert np.isnan(dense).all() and np.all(conf == 0)
+
+
+def test_config_refuses_nonsense():
+    with pytest.raises(InvalidInput):
+        CompletionConfig(method="magic")
+    with pytest.raises(InvalidInput):
+        PlaneConfig(quantile=0.0)

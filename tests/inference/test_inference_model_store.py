@@ -1,0 +1,72 @@
+"""The model store: manifests, sha256 verification, safe loading."""
+
+import json
+import shutil
+
+import pytest
+import torch
+
+from app.errors import ModelIntegrityError
+from app.inference.model_store import load_network, read_manifest
+from app.inference.registry import ModelRegistry, latest_versions
+
+
+def test_every_tiny_model_loads_with_its_card(tiny_store):
+    reg = ModelRegistry.load(tiny_store)
+    cards = {c.name: c for c in reg.cards()}
+    assert set(cards) == {"mt-tw-smnet", "rgbd-shg-sidenet", "shg-fusion"}
+    for c in cards.values():
+        assert c.loaded and len(c.sha256) == 64 and c.error is None
+        vdir = latest_versions(tiny_store)[c.name]
+        assert (vdir / "MODEL_CARD.md").read_text().startswith(f"# {c.name}")
+
+
+def test_a_corrupt_weights_file_is_refused(tiny_store, tmp_path):
+    store = tmp_path / "store"
+    shutil.copytree(tiny_store, store)
+    vdir = latest_versions(store)["shg-fusion"]
+    data = bytearray((vdir / "model.safetensors").read_bytes())
+    data[-1] ^= 0xFF
+    (vdir / "model.safetensors").write_bytes(bytes(data))
+    with pytest.raises(ModelIntegrityError, match="sha256"):
+        load_network(vdir)
+    reg = ModelRegistry.load(store)
+    card = next(c for c in reg.cards() if c.name == "shg-fusion")
+    assert not card.loaded and "sha256" in card.error
+    assert not reg.has("shg-fusion") and reg.has("mt-tw-smnet")
+
+
+def test_a_manifest_with_an_unknown_architecture_is_refused(tiny_store, tmp_path):
+    store = tmp_path / "store"
+    shutil.copytree(tiny_store, store)
+    vdir = latest_versions(store)["mt-tw-smnet"]
+    m = json.loads((vdir / "manifest.json").read_text())
+    m["architecture"] = "os.system"
+    (vdir / "manifest.json").write_text(json.dumps(m))
+    with pytest.raises(ModelIntegrityError, match="unknown architecture"):
+        read_manifest(vdir)
+
+
+def test_loaded_weights_equal_the_saved_ones(tiny_store):
+    from safetensors.torch import load_file
+
+    vdir = latest_versions(tiny_store)["rgbd-shg-sidenet"]
+    net, manifest = load_network(vdir)
+    saved = load_file(str(vdir / "model.safetensors"))
+    for k, v in net.state_dict().items():
+        assert torch.equal(v, saved[k]), k
+    assert manifest.preprocessing.work_width == 160
+    assert not net.training
+
+
+def test_the_highest_version_wins(tiny_store, tmp_path):
+    store = tmp_path / "store"
+    shutil.copytree(tiny_store, store)
+    src = latest_versions(store)["shg-fusion"]
+    newer = src.parent / "0.10.0"
+    shutil.copytree(src, newer)
+    m = json.loads((newer / "manifest.json").read_text())
+    m["version"] = "0.10.0"
+    (newer / "manifest.json").write_text(json.dumps(m))
+    (src.parent / "0.9.0").mkdir()
+    assert latest_versions(store)["shg-fusion"].name == "0.10.0"

@@ -1,0 +1,97 @@
+"""The fusion-mode pipeline with real (tiny, random-weight) networks loaded from a model store."""
+
+import numpy as np
+import pytest
+
+from app.errors import InvalidInput, ModelUnavailable
+from app.geometry import TeleWideRig
+from app.inference.modes import FUSION_MODES, MT_TW_SMNET, StereoSource
+from app.inference.pipeline import Pipeline, PipelineRequest
+from app.inference.registry import ModelRegistry
+
+
+@pytest.fixture(scope="module")
+def pipeline(tiny_store):
+    return Pipeline(ModelRegistry.load(tiny_store))
+
+
+@pytest.fixture(scope="module")
+def request_of(pair):
+    rig = TeleWideRig.centred(pair.wide.shape[:2], tele_hw=pair.tele.shape[:2])
+    return lambda mode, stereo: PipelineRequest(pair.wide, pair.tele, rig, mode, StereoSource(stereo))
+
+
+@pytest.mark.parametrize("stereo", ["learned", "classical"])
+@pytest.mark.parametrize("mode", list(FUSION_MODES))
+def test_every_mode_gives_a_full_size_map(pipeline, request_of, pair, mode, stereo):
+    res = pipeline.run(request_of(mode, stereo))
+    H, W = pair.wide.shape[:2]
+    assert res.disparity.shape == (H, W) and res.disparity.dtype == np.float32
+    assert res.confidence.shape == (H, W) and np.nanmin(res.confidence) >= 0 and np.nanmax(res.confidence) <= 1
+    assert res.mode == mode and res.stereo == StereoSource(stereo)
+    rig = request_of(mode, stereo).rig
+    if mode == "sm" and stereo == "classical":
+        assert np.isnan(res.disparity[rig.surround_mask()]).all()  # SGBM alone: nothing outside the tele FOV
+    else:
+        assert np.isfinite(res.disparity).mean() > 0.95
+    expected = set(FUSION_MODES[mode].models(StereoSource(stereo)))
+    assert {t.split("@")[0] for t in res.models} == expected
+
+
+def test_decision_selection_keeps_stereo_inside(pipeline, request_of):
+    sm = pipeline.run(request_of("sm", "learned")).disparity
+    rig = request_of("sm", "learned").rig
+    for mode in ("ds", "rgbd_ds", "full"):
+        out = pipeline.run(request_of(mode, "learned")).disparity
+        inside = rig.tele_mask()
+        np.testing.assert_allclose(out[inside], sm[inside], rtol=0, atol=1e-5)
+
+
+def test_classical_centre_recovers_the_planar_disparity(pipeline, request_of, pair):
+    res = pipeline.run(request_of("prop", "classical"))
+    rig = request_of("prop", "classical").rig
+    inside = res.disparity[rig.tele_mask()]
+    good = np.abs(inside - pair.disparity_px) <= 1.0
+    assert good.mean() > 0.9
+    assert np.isfinite(res.disparity).all()
+
+
+def test_shared_network_outputs_are_computed_once(pipeline, request_of, monkeypatch):
+    pred = pipeline.registry.get(MT_TW_SMNET)
+    calls = []
+    original = pred.net.forward
+
+    def counting(*args, **kwargs):
+        calls.append(kwargs)
+        return original(*args, **kwargs)
+
+    monkeypatch.setattr(pred.net, "forward", counting)
+    pipeline.run(request_of("ds_fgs", "learned"))   # reads the stereo and the SIDE branch
+    assert len(calls) == 1 and calls[0] == {"run_sm": True, "run_side": True}
+    calls.clear()
+    pipeline.run(request_of("full", "learned"))     # sm feeds rgbd, shg and DS
+    assert len(calls) == 1 and calls[0] == {"run_sm": True, "run_side": False}
+
+
+def test_same_input_same_output(pipeline, request_of):
+    a = pipeline.run(request_of("full", "learned")).disparity
+    b = pipeline.run(request_of("full", "learned")).disparity
+    assert np.array_equal(a, b, equal_nan=True)
+
+
+def test_missing_model_names_the_model_and_what_works(empty_store, request_of):
+    p = Pipeline(ModelRegistry.load(empty_store))
+    with pytest.raises(ModelUnavailable, match="mt-tw-smnet") as exc:
+        p.run(request_of("ds", "classical"))
+    assert "prop (stereo=classical)" in str(exc.value)
+    assert p.default_stereo("prop") == StereoSource.classical
+    assert np.isfinite(p.run(request_of("prop", "classical")).disparity).all()
+
+
+def test_unknown_mode_is_invalid_input(pipeline, request_of):
+    with pytest.raises(InvalidInput, match="choose one of"):
+        pipeline.run(request_of("nope", "learned"))
+
+
+def test_warmup_runs(pipeline):
+    pipeline.warmup()

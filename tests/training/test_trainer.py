@@ -1,0 +1,90 @@
+"""The trainer on a tiny prepared cache: it trains, exports a loadable model, and resumes exactly."""
+
+from dataclasses import replace
+from pathlib import Path
+
+import pytest
+import torch
+from safetensors.torch import load_file
+
+from app.inference.registry import ModelRegistry, latest_versions
+from app.training.config import DataConfig, LossConfig, TrainConfig, load_train_config
+from app.training.trainer import batch_indices, lr_at, train
+
+DATA = DataConfig(cache_dir="", families=("street", "indoor"), hw=(64, 128), n_train=4, n_val=2)
+
+
+@pytest.fixture(scope="module")
+def cache(tmp_path_factory) -> Path:
+    return tmp_path_factory.mktemp("prepared")
+
+
+def _cfg(tmp: Path, cache: Path, arch: str, run: str, steps: int, **kw) -> TrainConfig:
+    return TrainConfig(name=arch, architecture=arch, profile="tiny", run_dir=str(tmp / run), store=str(tmp / "store"),
+                       steps=steps, batch_size=2, lr=1e-3, warmup_steps=1, val_every=2, log_every=1, threads=1,
+                       device="cpu", work_width=128, data=replace(DATA, cache_dir=str(cache)), **kw)
+
+
+@pytest.mark.parametrize("arch,extra", [
+    ("mt-tw-smnet", {}),
+    ("rgbd-shg-sidenet", {"overrides": {"sparse_channel": True, "validity_channel": True, "prior_channel": True,
+                                         "residual": True}, "loss": LossConfig(kind="huber_d1")}),
+])
+def test_training_exports_a_model_the_registry_serves(tmp_path, cache, arch, extra):
+    cfg = _cfg(tmp_path, cache, arch, "run", steps=4, **extra)
+    train(cfg)
+    log = (tmp_path / "run" / "log.csv").read_text().splitlines()
+    assert log[0].startswith("step,loss") and len(log) >= 5
+    reg = ModelRegistry.load(tmp_path / "store")
+    card = reg.card(arch)
+    assert card.loaded and "val_d1" in card.metrics and 0 <= card.metrics["val_d1"] <= 1
+    assert reg.get(arch).manifest.training["steps"] in (2, 4)
+
+
+def test_resume_is_exact(tmp_path, cache):
+    arch = "rgbd-shg-sidenet"
+    straight = _cfg(tmp_path, cache, arch, "straight", steps=4)
+    train(straight)
+    first = _cfg(tmp_path, cache, arch, "split", steps=4)
+    train(first, max_minutes=0.0)        # stops (with a checkpoint) after the first step
+    assert torch.load(Path(first.run_dir) / "last.pt", weights_only=True)["step"] == 1
+    train(first, resume=True)
+    a = torch.load(Path(straight.run_dir) / "last.pt", weights_only=True)["model"]
+    b = torch.load(Path(first.run_dir) / "last.pt", weights_only=True)["model"]
+    for k in a:
+        assert torch.allclose(a[k].float(), b[k].float(), atol=1e-6), k
+
+
+def test_fusion_trains_on_frozen_upstream_models(tmp_path, cache):
+    for arch in ("mt-tw-smnet", "rgbd-shg-sidenet"):
+        train(_cfg(tmp_path, cache, arch, f"up-{arch}", steps=2,
+                   **({"overrides": {"sparse_channel": True, "validity_channel": True}} if arch != "mt-tw-smnet" else {})))
+    cfg = _cfg(tmp_path, cache, "shg-fusion", "fusion", steps=2,
+               upstream={"mt-tw-smnet": "mt-tw-smnet", "rgbd-shg-sidenet": "rgbd-shg-sidenet"})
+    train(cfg)
+    assert "shg-fusion" in latest_versions(tmp_path / "store")
+    weights = load_file(str(latest_versions(tmp_path / "store")["shg-fusion"] / "model.safetensors"))
+    assert all(torch.isfinite(v).all() for v in weights.values())
+
+
+def test_data_order_and_schedule_are_functions_of_the_step():
+    a = batch_indices(0, 7, 4, 10)
+    assert list(a) == list(batch_indices(0, 7, 4, 10)) and len(a) == 4
+    epoch0 = set(batch_indices(0, 0, 4, 8)) | set(batch_indices(0, 1, 4, 8))
+    assert epoch0 == set(range(8))
+    cfg = TrainConfig(name="x", architecture="shg-fusion", steps=100, warmup_steps=10, lr=1.0)
+    assert lr_at(cfg, 0) == pytest.approx(0.1) and lr_at(cfg, 10) == pytest.approx(1.0)
+    assert lr_at(cfg, 99) == pytest.approx(0.05, abs=0.01)
+
+
+def test_shipped_configs_load():
+    for path in Path(__file__).resolve().parents[2].glob("configs/train/*.yaml"):
+        cfg = load_train_config(path)
+        assert cfg.architecture in ("mt-tw-smnet", "rgbd-shg-sidenet", "shg-fusion")
+
+
+def test_unknown_config_keys_are_refused(tmp_path):
+    p = tmp_path / "c.yaml"
+    p.write_text("name: a\narchitecture: shg-fusion\nstepz: 3\n")
+    with pytest.raises(ValueError, match="stepz"):
+        load_train_config(p)
