@@ -6,6 +6,10 @@
     python -m app synth    --split train --n 2000 --hw 192x640 --out data/synth
     python -m app train    --config configs/train/rgbd_lite.yaml [--resume]
     python -m app evaluate [--dataset synth-test|motorcycle|kitti:DIR|sceneflow:DIR|middlebury:DIR] ...
+    python -m app openapi [--check]                  write (or check) openapi.yaml from the app
+    python -m app synth-preview OUT.png [--hw 192x640] [--seeds 0,1]
+    python -m app synth-bench [--hw 192x640] [--n 10]
+    python -m app bench-nets [--runs 5]
 """
 
 from __future__ import annotations
@@ -161,6 +165,33 @@ def cmd_train(args) -> int:
     return 0
 
 
+def cmd_openapi(args) -> int:
+    from app.api.export_openapi import OPENAPI_PATH, export
+
+    return export(args.out or OPENAPI_PATH, args.check)
+
+
+def cmd_synth_preview(args) -> int:
+    from app.synth.preview import write_preview
+
+    write_preview(args.out, args.hw, [int(s) for s in args.seeds.split(",")], args.families.split(","))
+    return 0
+
+
+def cmd_synth_bench(args) -> int:
+    from app.synth.bench import report
+
+    report(tuple(args.families.split(",")), args.hw, args.n)
+    return 0
+
+
+def cmd_bench_nets(args) -> int:
+    from app.nets.benchmark import main as bench
+
+    bench(args.runs)
+    return 0
+
+
 def cmd_evaluate(args) -> int:
     from app.evaluation.runner import evaluate_cli
 
@@ -236,6 +267,29 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--store", type=Path, default=DEFAULT_STORE)
     p.add_argument("--json", type=Path, default=None, help="also write the table as JSON here")
     p.set_defaults(func=cmd_evaluate)
+
+    p = sub.add_parser("openapi", help="write openapi.yaml from the app, or check it")
+    p.add_argument("--out", type=Path, default=None)
+    p.add_argument("--check", action="store_true", help="compare instead of writing; exit 1 if it differs")
+    p.set_defaults(func=cmd_openapi)
+
+    families = "street,indoor,layers"
+    p = sub.add_parser("synth-preview", help="contact sheet of synthetic samples (wide, tele, disparity, occlusion)")
+    p.add_argument("out")
+    p.add_argument("--hw", type=_hw, default=None, help="HxW; the family default when omitted")
+    p.add_argument("--seeds", default="0,1")
+    p.add_argument("--families", default=families)
+    p.set_defaults(func=cmd_synth_preview)
+
+    p = sub.add_parser("synth-bench", help="time synthetic sample generation per family")
+    p.add_argument("--hw", type=_hw, default=None)
+    p.add_argument("--n", type=int, default=10)
+    p.add_argument("--families", default=families)
+    p.set_defaults(func=cmd_synth_bench)
+
+    p = sub.add_parser("bench-nets", help="CPU timings, training throughput and sizes of the networks")
+    p.add_argument("--runs", type=int, default=5)
+    p.set_defaults(func=cmd_bench_nets)
     return parser
 
 

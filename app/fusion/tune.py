@@ -14,6 +14,7 @@ from __future__ import annotations
 
 import argparse
 import dataclasses
+import hashlib
 import itertools
 import time
 from collections.abc import Callable, Iterable, Sequence
@@ -28,13 +29,13 @@ from app.geometry import TeleWideRig
 # working sizes per synthetic family (others use the generator's default)
 FAMILY_HW = {"street": (240, 720), "indoor": (270, 480)}
 
-SGBM_GRID = {"block_size": (3, 5, 7), "p2_per_px": (32, 96), "uniqueness_ratio": (5, 10, 15),
-             "lr_max_diff_px": (1.0, 2.0)}
-SGBM_GRID_2 = {"photometric": ("meanstd", "hist"), "pad": (True, False), "speckle_window": (0, 100)}
-PLANE_GRID = {"n_bands": (2, 4, 6), "quantile": (0.2, 0.35, 0.5), "vertical": ("plane", "constant"),
+SGBM_GRID = {"block_size": (5, 7, 9), "p2_per_px": (64, 96, 160), "uniqueness_ratio": (5, 10, 15)}
+SGBM_GRID_2 = {"photometric": ("meanstd", "hist"), "pad": (True, False), "speckle_window": (0, 100),
+               "lr_max_diff_px": (1.0, 2.0)}
+PLANE_GRID = {"n_bands": (2, 4, 6), "quantile": (0.35, 0.5, 0.7, 1.0), "vertical": ("plane", "constant"),
               "behind_penalty": (0.0, 1.0)}
-GEODESIC_GRID = {"sigma_color": (5.0, 10.0, 20.0), "cutoff_px": (10.0, 25.0, 50.0, 100.0)}
-FGS_GRID = {"lam": (300.0, 1000.0, 3000.0, 10000.0), "sigma_color": (4.0, 8.0, 16.0)}
+GEODESIC_GRID = {"sigma_color": (10.0, 20.0, 40.0), "cutoff_px": (25.0, 50.0, 100.0, 200.0, 400.0)}
+FGS_GRID = {"lam": (300.0, 1000.0, 3000.0, 10000.0), "sigma_color": (2.0, 4.0, 8.0)}
 
 # Middlebury 2014 Motorcycle's calib.txt gives ndisp=270 at 2964 px width; skimage's copy is 741 wide
 MOTORCYCLE_MAX_DISP_PX = 270 * 741 / 2964
@@ -61,6 +62,16 @@ def synthetic_pairs(split: str, n: int) -> list[Pair]:
         s = make_sample(seed, family, hw=FAMILY_HW.get(family))
         pairs.append(Pair(s.name, s.wide, s.tele, s.disparity, s.rig))
     return pairs
+
+
+def fingerprint(pairs: list[Pair]) -> str:
+    """A short sha256 of the pairs' images and ground truth: says whether two runs saw the same data
+    (the synthetic generator may change between runs)."""
+    h = hashlib.sha256()
+    for p in pairs:
+        for a in (p.wide, p.tele, p.disparity):
+            h.update(np.ascontiguousarray(a).tobytes())
+    return h.hexdigest()[:12]
 
 
 def motorcycle_pair() -> Pair:
@@ -125,7 +136,7 @@ def tune(n: int) -> tuple[SgbmConfig, CompletionConfig]:
     t0 = time.perf_counter()
     pairs = synthetic_pairs("val", n)
     sgbm = dataclasses.replace(SgbmConfig(), max_disparity_wide_px=max_disparity(pairs))
-    print(f"{len(pairs)} val samples ({time.perf_counter() - t0:.0f} s to render); "
+    print(f"{len(pairs)} val samples, data sha256 {fingerprint(pairs)} ({time.perf_counter() - t0:.0f} s to render); "
           f"SGBM range {sgbm.max_disparity_wide_px} wide px")
     base_completion = CompletionConfig()
 
@@ -164,7 +175,7 @@ def tune(n: int) -> tuple[SgbmConfig, CompletionConfig]:
 def measure_table(pairs: list[Pair], sgbm: SgbmConfig, label: str) -> None:
     """Print D1/EPE of SGBM alone and SGBM + row / prop / fgs completion on ``pairs``."""
     cents = centres(pairs, sgbm)
-    print(f"\n### {label}\n")
+    print(f"\n### {label} (data sha256 {fingerprint(pairs)})\n")
     print("| method | D1-all | D1-cen | D1-sur | EPE-all | EPE-cen | EPE-sur |\n|---|---|---|---|---|---|---|")
     sgbm_only = MetricAccumulator()
     for p, (d, _) in zip(pairs, cents):

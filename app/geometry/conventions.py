@@ -19,6 +19,18 @@ from app.geometry.resample import resize_map
 from app.geometry.rig import RigError, TeleWideRig
 
 
+def place_in_wide_frame(tele: np.ndarray, wide_hw: tuple[int, int],
+                        rect: tuple[int, int, int, int]) -> np.ndarray:
+    """Resample ``tele`` onto ``rect`` (x0, y0, x1, y1, wide pixels) of a zero (H, W) = ``wide_hw`` frame."""
+    x0, y0, x1, y1 = rect
+    rh, rw = y1 - y0, x1 - x0
+    interp = cv2.INTER_AREA if tele.shape[1] > rw else cv2.INTER_LINEAR
+    small = cv2.resize(tele, (rw, rh), interpolation=interp)
+    out = np.zeros(tuple(wide_hw) + tele.shape[2:], dtype=tele.dtype)
+    out[y0:y1, x0:x1] = small.reshape(out[y0:y1, x0:x1].shape)
+    return out
+
+
 def tele_to_wide_frame(tele: np.ndarray, rig: TeleWideRig) -> np.ndarray:
     """W convention: the tele image resampled to wide pixels and zero-padded into the wide frame.
 
@@ -28,12 +40,7 @@ def tele_to_wide_frame(tele: np.ndarray, rig: TeleWideRig) -> np.ndarray:
     if tele.shape[:2] != tuple(rig.tele_hw):
         raise RigError(f"tele image is {tele.shape[1]}x{tele.shape[0]}, the rig expects "
                        f"{rig.tele_hw[1]}x{rig.tele_hw[0]}")
-    rh, rw = rig.rect_hw
-    interp = cv2.INTER_AREA if rig.tele_px_per_wide_px > 1 else cv2.INTER_LINEAR
-    small = cv2.resize(tele, (rw, rh), interpolation=interp)
-    out = np.zeros(tuple(rig.wide_hw) + tele.shape[2:], dtype=tele.dtype)
-    out[rig.slices] = small.reshape(out[rig.slices].shape)
-    return out
+    return place_in_wide_frame(tele, rig.wide_hw, rig.tele_rect)
 
 
 def wide_crop_to_tele(wide: np.ndarray, rig: TeleWideRig) -> np.ndarray:

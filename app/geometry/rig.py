@@ -107,18 +107,15 @@ class TeleWideRig:
         x0, y0, x1, y1 = self.tele_rect
         return slice(y0, y1), slice(x0, x1)
 
-    def scaled(self, factor: float, tele_hw: tuple[int, int] | None = None) -> TeleWideRig:
-        """The same rig for a wide image resized by ``factor`` (e.g. a network's working size)."""
+    def rect_for_size(self, hw: tuple[int, int]) -> tuple[int, int, int, int]:
+        """The tele rectangle of this rig on a wide image resized to ``hw`` = (h, w) (e.g. a network's
+        working size), rounded to whole pixels and kept at least 4x4 inside the frame."""
         H, W = self.wide_hw
-        nh, nw = max(8, round(H * factor)), max(8, round(W * factor))
-        x0, y0, x1, y1 = self.tele_rect
+        nh, nw = int(hw[0]), int(hw[1])
         sx, sy = nw / W, nh / H
-        rect = (round(x0 * sx), round(y0 * sy), round(x1 * sx), round(y1 * sy))
-        rect = (min(rect[0], nw - 4), min(rect[1], nh - 4), max(rect[2], rect[0] + 4), max(rect[3], rect[1] + 4))
-        if tele_hw is None:
-            rh, rw = rect[3] - rect[1], rect[2] - rect[0]
-            tele_hw = (max(4, round(rh * self.tele_px_per_wide_px)), max(4, round(rw * self.tele_px_per_wide_px)))
-        return TeleWideRig((nh, nw), rect, tele_hw)
+        x0, y0, x1, y1 = self.tele_rect
+        x0, y0 = min(round(x0 * sx), nw - 4), min(round(y0 * sy), nh - 4)
+        return x0, y0, max(round(x1 * sx), x0 + 4), max(round(y1 * sy), y0 + 4)
 
     # -- masks ----------------------------------------------------------------------------------
     def tele_mask(self) -> np.ndarray:

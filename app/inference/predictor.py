@@ -14,7 +14,8 @@ import cv2
 import numpy as np
 import torch
 
-from app.geometry import InputPadder, TeleWideRig, tele_to_wide_frame
+from app.geometry import InputPadder, RigError, TeleWideRig
+from app.geometry.conventions import place_in_wide_frame
 from app.geometry.resample import resize_map
 from app.inference.model_store import Manifest
 
@@ -74,7 +75,8 @@ class Predictor:
         disp = padder.unpad(out.disparity)[0].float().numpy()
         conf = padder.unpad(out.confidence)[0].float().numpy()
         H, W = wide_hw
-        disp = cv2.resize(disp, (W, H), interpolation=cv2.INTER_LINEAR) / np.float32(scale)
+        # a residual head may step slightly below zero; a negative disparity has no meaning
+        disp = np.maximum(cv2.resize(disp, (W, H), interpolation=cv2.INTER_LINEAR) / np.float32(scale), 0)
         conf = cv2.resize(conf, (W, H), interpolation=cv2.INTER_LINEAR)
         return MapEstimate(disp.astype(np.float32), np.clip(conf, 0, 1).astype(np.float32))
 
@@ -86,9 +88,11 @@ class Predictor:
         wide_hw = wide.shape[:2]
         hw = self.work_hw(wide_hw)
         s = self._scale(wide_hw)
-        work_rig = rig.scaled(s, tele_hw=rig.tele_hw)
+        if tele.shape[:2] != tuple(rig.tele_hw):
+            raise RigError(f"tele image is {tele.shape[1]}x{tele.shape[0]}, the rig expects "
+                           f"{rig.tele_hw[1]}x{rig.tele_hw[0]}")
         left = image_tensor(self._image(wide, hw))
-        right = image_tensor(tele_to_wide_frame(tele, work_rig))
+        right = image_tensor(place_in_wide_frame(tele, hw, rig.rect_for_size(hw)))
         padder = InputPadder(hw, self.pre.input_multiple)
         left, right = padder.pad(left, right)
         out = self.net(left, right, run_sm=run_sm, run_side=run_side)
@@ -128,5 +132,5 @@ class Predictor:
         a, b, img = padder.pad(map_tensor(self._to_work_map(disp_a, hw, s)),
                                map_tensor(self._to_work_map(disp_b, hw, s)),
                                image_tensor(self._image(wide, hw)))
-        out = self.net(a, b, image=img)
+        out = self.net(a, b, image=img if self.manifest.config.get("image_channel") else None)
         return self._finish(out, hw, padder, wide_hw, s)

@@ -1,4 +1,4 @@
-"""CPU timings and sizes of the networks: ``python -m app.nets.benchmark``.
+"""CPU timings and sizes of the networks: ``python -m app bench-nets``.
 
 * lite profiles: forward latency at 1x3x192x640 (the predictor's working resolution) with 2 threads
   under ``torch.inference_mode()``, and training throughput (samples/s of forward + loss + backward +
@@ -8,9 +8,11 @@
 
 Timings are medians (and minima) of ``runs`` repetitions after one warm-up, because the CPUs are shared
 and noisy; the load average is printed with them. With 2 threads on a busy machine the median can be
-many times the minimum (a thread waits at every barrier for its descheduled partner), so compare
-numbers only at a similar load. Inputs are synthetic (:mod:`app.nets.examples`): speed does not depend
-on the values.
+many times the minimum (a thread waits at every barrier for its descheduled partner), so compare wall
+times only at a similar load. The "cpu" columns time single-threaded runs with ``time.thread_time``
+(CPU seconds of the calling thread, which does all the work at 1 thread): they ignore time spent
+descheduled, so they stay comparable on a loaded machine, though shared caches still inflate them
+somewhat. Inputs are synthetic (:mod:`app.nets.examples`): speed does not depend on the values.
 """
 
 from __future__ import annotations
@@ -46,15 +48,19 @@ def num_threads(n: int) -> Iterator[None]:
         torch.set_num_threads(before)
 
 
-def seconds(fn: Callable[[], object], runs: int, warmup: int = 1) -> list[float]:
-    """Wall-clock seconds of ``runs`` calls of ``fn`` after ``warmup`` untimed ones."""
+Clock = Callable[[], float]
+
+
+def seconds(fn: Callable[[], object], runs: int, warmup: int = 1, clock: Clock = time.perf_counter
+            ) -> list[float]:
+    """Seconds (of ``clock``: wall by default) of ``runs`` calls of ``fn`` after ``warmup`` untimed ones."""
     for _ in range(warmup):
         fn()
     times = []
     for _ in range(runs):
-        start = time.perf_counter()
+        start = clock()
         fn()
-        times.append(time.perf_counter() - start)
+        times.append(clock() - start)
     return times
 
 
@@ -63,12 +69,12 @@ def param_count(net: nn.Module) -> int:
 
 
 def forward_seconds(net: nn.Module, hw: tuple[int, int], runs: int, threads: int = 2,
-                    warmup: int = 1) -> list[float]:
+                    warmup: int = 1, clock: Clock = time.perf_counter) -> list[float]:
     """Seconds of eval-mode forwards at batch 1 under ``torch.inference_mode()``."""
     net.eval()
     inputs = example_inputs(net, batch=1, hw=hw)
     with num_threads(threads), torch.inference_mode():
-        return seconds(lambda: net(**inputs), runs, warmup)
+        return seconds(lambda: net(**inputs), runs, warmup, clock)
 
 
 def _loss(net: nn.Module, out: object, gt: Tensor) -> Tensor:
@@ -79,12 +85,13 @@ def _loss(net: nn.Module, out: object, gt: Tensor) -> Tensor:
 
 
 def train_step_seconds(net: nn.Module, runs: int, batch: int = TRAIN_BATCH, hw: tuple[int, int] = TRAIN_HW,
-                       threads: int = 1) -> list[float]:
+                       threads: int = 1, clock: Clock = time.perf_counter) -> list[float]:
     """Seconds of full training steps (forward, loss, backward, Adam step) at ``batch`` x 3 x ``hw``."""
     net.train()
     opt = torch.optim.Adam(net.parameters(), lr=1e-4)
     inputs = example_inputs(net, batch=batch, hw=hw)
-    gt = torch.rand(batch, *hw, generator=torch.Generator().manual_seed(1)) * (net.cfg.maxdisp - 1) + 0.5  # type: ignore[union-attr]
+    maxdisp = net.cfg.maxdisp  # type: ignore[union-attr]
+    gt = torch.rand(batch, *hw, generator=torch.Generator().manual_seed(1)) * (maxdisp - 1) + 0.5
 
     def step() -> None:
         opt.zero_grad(set_to_none=True)
@@ -92,7 +99,7 @@ def train_step_seconds(net: nn.Module, runs: int, batch: int = TRAIN_BATCH, hw: 
         opt.step()
 
     with num_threads(threads):
-        return seconds(step, runs)
+        return seconds(step, runs, clock=clock)
 
 
 def _load() -> str:
@@ -104,26 +111,34 @@ def main(runs: int = 5) -> None:
     """Print the lite and paper numbers described in the module docstring."""
     h, w = LITE_FORWARD_HW
     th, tw = TRAIN_HW
-    print(f"lite: forward 1x3x{h}x{w} (2 threads, inference_mode); train step {TRAIN_BATCH}x3x{th}x{tw} "
-          f"(1 thread, forward + loss + backward + Adam); median and min of {runs}; {_load()}")
-    print(f"{'network':<18}{'params':>10}{'forward s med':>15}{'min':>8}{'train samples/s med':>22}{'max':>8}")
+    med = statistics.median
+    print(f"lite, {_load()}\n  forward 1x3x{h}x{w} under inference_mode: wall s with 2 threads "
+          f"(median, min of {runs}), cpu s with 1 thread (median)\n  train step {TRAIN_BATCH}x3x{th}x{tw}, "
+          "forward + loss + backward + Adam, 1 thread: samples/s by wall (median, best) and by cpu (median)")
+    print(f"{'network':<18}{'params':>10}{'fwd wall':>10}{'min':>7}{'fwd cpu':>9}"
+          f"{'train/s wall':>14}{'best':>7}{'train/s cpu':>13}")
     for name in NETWORKS:
         torch.manual_seed(0)
         net = build_network(name, "lite")
         fwd = forward_seconds(net, LITE_FORWARD_HW, runs)
+        fwd_cpu = forward_seconds(net, LITE_FORWARD_HW, runs, threads=1, clock=time.thread_time)
         step = train_step_seconds(net, runs)
-        print(f"{name:<18}{param_count(net):>10,}{statistics.median(fwd):>15.3f}{min(fwd):>8.3f}"
-              f"{TRAIN_BATCH / statistics.median(step):>22.2f}{TRAIN_BATCH / min(step):>8.2f}", flush=True)
+        step_cpu = train_step_seconds(net, runs, clock=time.thread_time)
+        print(f"{name:<18}{param_count(net):>10,}{med(fwd):>10.3f}{min(fwd):>7.3f}{med(fwd_cpu):>9.3f}"
+              f"{TRAIN_BATCH / med(step):>14.2f}{TRAIN_BATCH / min(step):>7.2f}"
+              f"{TRAIN_BATCH / med(step_cpu):>13.2f}", flush=True)
     h, w = PAPER_FORWARD_HW
-    print(f"paper: one forward 1x3x{h}x{w} (2 threads, inference_mode); {_load()}")
-    print(f"{'network':<18}{'params':>10}{'forward s':>15}")
+    print(f"paper: one forward 1x3x{h}x{w} under inference_mode, 2 threads; {_load()}")
+    print(f"{'network':<18}{'params':>10}{'fwd wall':>10}")
     for name in NETWORKS:
         torch.manual_seed(0)
         net = build_network(name, "paper")
         fwd = forward_seconds(net, PAPER_FORWARD_HW, runs=1, warmup=0)
-        print(f"{name:<18}{param_count(net):>10,}{fwd[0]:>15.3f}", flush=True)
+        print(f"{name:<18}{param_count(net):>10,}{fwd[0]:>10.3f}", flush=True)
     print(f"done; {_load()}")
 
 
 if __name__ == "__main__":
-    main()
+    from app.cli import main as cli
+
+    raise SystemExit(cli(["bench-nets"]))

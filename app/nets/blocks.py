@@ -36,7 +36,8 @@ _BN = {2: nn.BatchNorm2d, 3: nn.BatchNorm3d}
 def check_multiples(owner: str, maxdisp: int, input_multiple: int) -> None:
     """Refuse a config whose max disparity or input multiple the hourglasses cannot divide."""
     if maxdisp < HOURGLASS_MULTIPLE or maxdisp % HOURGLASS_MULTIPLE:
-        raise ValueError(f"{owner}: maxdisp must be a positive multiple of {HOURGLASS_MULTIPLE}, got {maxdisp}")
+        raise ValueError(f"{owner}: maxdisp must be a positive multiple of {HOURGLASS_MULTIPLE}, "
+                         f"got {maxdisp}")
     if input_multiple < HOURGLASS_MULTIPLE or input_multiple % HOURGLASS_MULTIPLE:
         raise ValueError(f"{owner}: input_multiple must be a multiple of {HOURGLASS_MULTIPLE}, "
                          f"got {input_multiple}")
@@ -226,7 +227,7 @@ class SoftArgmax(nn.Module):
             raise ValueError(f"expected {self.num_bins} bins in dim 1, got {tuple(logits.shape)}")
         prob = torch.softmax(logits, dim=1)
         # A broadcast multiply-sum along dim 1, not einsum: einsum lowers to bmm over a transposed copy
-        # of the full-resolution volume, and its backward copies it back (2x slower in training).
+        # of the full-resolution volume, and its backward copies it back (~1.7x slower fwd + bwd).
         value = (prob * self.bins.view(1, -1, 1, 1)).sum(dim=1)
         return value, prob
 

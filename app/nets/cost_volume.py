@@ -43,7 +43,7 @@ def _stack_shifts(per_shift: list[Tensor], num_shifts: int) -> Tensor:
 # Both volumes are built as a stack of per-shift maps rather than by slice writes into a zero volume
 # or by one broadcast product over an unfolded right image: with autograd on CPU, slice writes copy
 # every slice again in the backward pass and the unfolded product materialises a (B, C, h, w, D)
-# tensor; the stack is about 2x faster than either in a training step.
+# tensor; the stack's forward + backward measured about 2x faster than either.
 
 
 def concat_volume(left: Tensor, right: Tensor, num_shifts: int) -> Tensor:

@@ -100,13 +100,14 @@ class MTTWSMNet(nn.Module):
         self.cfg = cfg
         self.normalize = ImageNormalize(cfg.mean, cfg.std)
         self.features = feat.FeatureExtractor(cfg.features, in_channels=3)
-        self.sm_stack = StackedHourglass(cfg.sm_stack, volume_channels(cfg.volume, cfg.features.out_channels,
-                                                                       cfg.volume_groups), 1, dims=3)
+        in_3d = volume_channels(cfg.volume, cfg.features.out_channels, cfg.volume_groups)
+        self.sm_stack = StackedHourglass(cfg.sm_stack, in_3d, 1, dims=3)
         self.sm_head = SoftArgmax.uniform(cfg.sm_bins, cfg.maxdisp)
         self.side_stack: StackedHourglass | None = None
         self.side_head: SoftArgmax | None = None
         if cfg.side_branch:
-            self.side_stack = StackedHourglass(cfg.side_stack, cfg.features.out_channels, cfg.side_bins, dims=2)
+            self.side_stack = StackedHourglass(cfg.side_stack, cfg.features.out_channels, cfg.side_bins,
+                                               dims=2)
             self.side_head = SoftArgmax.uniform(cfg.side_bins, cfg.maxdisp)
 
     @classmethod

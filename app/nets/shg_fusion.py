@@ -1,9 +1,10 @@
 """SHG-Fusion (paper Sec. V-C): deep fusion of two disparity maps with the stacked-hourglass head of
 TW-SMNet / SHG-SIDENet.
 
-Inputs: ``disp_a``, ``disp_b`` (B, H, W) or (B, 1, H, W) in input pixels (in the paper: a stereo estimate and an
-(RGBD-)SIDE estimate), optionally the wide image (B, 3, H, W) RGB in [0, 1] when ``image_channel``.
-Disparities are divided by ``maxdisp`` inside; non-finite values count as "no estimate" (0).
+Inputs: ``disp_a``, ``disp_b`` (B, H, W) or (B, 1, H, W) in input pixels (in the paper: a stereo
+estimate and an (RGBD-)SIDE estimate), optionally the wide image (B, 3, H, W) RGB in [0, 1] when
+``image_channel``. Disparities are divided by ``maxdisp`` inside; non-finite values count as
+"no estimate" (0).
 
 Architecture: a strided conv stem to 1/4 resolution (where the hourglasses of the other networks
 work) -> 2D stacked hourglass with ``num_bins`` classifier outputs -> bilinear up-sampling ->

@@ -12,6 +12,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from app.synth.surfaces import RankDomain
 from app.synth.textures import MipPyramid, TextureLibrary, load_pyramid
 
 
@@ -132,7 +133,7 @@ class LayerMaterial:
 
     photo: MipPyramid
     fill: MipPyramid
-    grid: object  # a RankDomain-like object with cells(u, v) and scale
+    grid: RankDomain
     labels: np.ndarray
     label: int
     fill_gain: np.ndarray

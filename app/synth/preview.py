@@ -1,11 +1,10 @@
 """A contact sheet of samples for a person to look at: wide | tele | disparity | occlusion per row.
 
-    python -m app.synth.preview /tmp/synth_preview.png --hw 192x640 --seeds 0,1 --families street,indoor,layers
+    python -m app synth-preview /tmp/synth_preview.png --hw 192x640 --seeds 0,1 --families street,indoor,layers
 """
 
 from __future__ import annotations
 
-import argparse
 
 import cv2
 import numpy as np
@@ -34,21 +33,9 @@ def contact_sheet(samples: list[TeleWideSample], width: int = 480) -> np.ndarray
     return np.concatenate(rows, axis=0)
 
 
-def main(argv: list[str] | None = None) -> int:
-    from app.synth.generate import FAMILIES, make_sample
+def write_preview(out: str, hw: tuple[int, int] | None, seeds: list[int], families: list[str]) -> None:
+    """Render ``seeds`` x ``families`` and write their contact sheet to ``out`` (PNG)."""
+    from app.synth.generate import make_sample
 
-    p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    p.add_argument("out")
-    p.add_argument("--hw", default=None, help="HxW, the family default when omitted")
-    p.add_argument("--seeds", default="0,1")
-    p.add_argument("--families", default=",".join(FAMILIES))
-    args = p.parse_args(argv)
-    hw = tuple(int(v) for v in args.hw.lower().split("x")) if args.hw else None
-    samples = [make_sample(int(seed), fam, hw) for fam in args.families.split(",") for seed in args.seeds.split(",")]
-    sheet = contact_sheet(samples)
-    cv2.imwrite(args.out, cv2.cvtColor(sheet, cv2.COLOR_RGB2BGR))
-    return 0
-
-
-if __name__ == "__main__":
-    raise SystemExit(main())
+    samples = [make_sample(seed, fam, hw) for fam in families for seed in seeds]
+    cv2.imwrite(out, cv2.cvtColor(contact_sheet(samples), cv2.COLOR_RGB2BGR))

@@ -60,10 +60,6 @@ class SurfaceView:
         e = self.e.tolist()
         return e[0] * x + (e[1] * y + e[2])
 
-    def parameters(self, x: np.ndarray, y: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """(u, v, inv_depth) at pixel coordinates (broadcastable arrays)."""
-        return (*self.uv(x, y), self.inv_depth(x, y))
-
     def footprint(self, x: np.ndarray, y: np.ndarray, u: np.ndarray, v: np.ndarray) -> np.ndarray:
         """Parameter units covered by one pixel: a blend of the Jacobian d(u, v)/d(x, y)'s singular
         values that stays sharp on frontal surfaces and limits aliasing on grazing ones."""
@@ -83,13 +79,9 @@ class SurfaceView:
         return np.maximum(s_min, s_max / 3)
 
 
-def surface_view(surface: Surface, cam: PinholeCamera) -> SurfaceView | None:
-    """The camera's view of the surface, or None when the plane is seen exactly edge-on."""
-    return _views(np.asarray(surface.plane)[None], cam)[0]
-
-
 def _views(planes: np.ndarray, cam: PinholeCamera) -> list[SurfaceView | None]:
-    """:func:`surface_view` for a stack of (N, 4, 3) plane matrices at once."""
+    """How ``cam`` sees each of a stack of (N, 4, 3) plane matrices; None for a plane seen exactly
+    edge-on (its homography is singular)."""
     Hm = np.einsum("ij,njk->nik", cam.projection(), planes)
     scale = np.abs(Hm).max(axis=(1, 2))
     ok = np.abs(np.linalg.det(Hm)) > 1e-12 * scale ** 3

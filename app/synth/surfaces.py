@@ -102,11 +102,6 @@ class Surface:
         n = None if self.normal is None else T[:3, :3] @ self.normal
         return replace(self, plane=T @ self.plane, normal=n)
 
-    def point(self, u: float, v: float) -> np.ndarray:
-        """The Euclidean world point (3,) at parameters (u, v)."""
-        X = self.plane @ np.array([u, v, 1.0])
-        return X[:3] / X[3]
-
     @cached_property
     def corner_points(self) -> np.ndarray:
         """(4, 3) world points of the domain's bounding corners (cached: the renderer needs them for

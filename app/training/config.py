@@ -56,6 +56,7 @@ class TrainConfig:
     sparse_source: str = "gt"                  # rgbd: sample the centre from 'gt' (paper) or 'sgbm'
     surround_sample_prob: float = 0.0          # rgbd: chance a sample also gets 12 % surround samples
     upstream: dict[str, str] = field(default_factory=dict)   # shg-fusion: model_store names of its inputs
+    stereo_source: str = "learned"             # shg-fusion: train on MT-TW-SMNet's map or SGBM's completion
     data: DataConfig = field(default_factory=DataConfig)
     loss: LossConfig = field(default_factory=LossConfig)
 

@@ -207,30 +207,34 @@ class SyntheticTeleWide(Dataset):
         n: number of samples (at most the cache's size when reading one).
         hw: wide image (H, W); a cache must have been written at this size (None: the cache's size,
             or (192, 640) on the fly).
-        families: scene families, alternating by seed.
-        zoom: tele zoom.
+        families: scene families, alternating by seed (None: the cache's, or all of them).
+        zoom: tele zoom (None: the cache's, or 2).
         cache_dir: the ``out_dir`` given to :func:`app.synth.write_cache`; samples are then read from
             ``cache_dir/split`` instead of rendered.
     Items are the dicts of :func:`sample_to_tensors`.
     """
 
     def __init__(self, split: str = "train", n: int = 1000, hw: tuple[int, int] | None = None,
-                 families: tuple[str, ...] = FAMILIES, zoom: float = 2.0, cache_dir: str | Path | None = None) -> None:
-        self.split, self.families, self.zoom = split, tuple(families), float(zoom)
+                 families: tuple[str, ...] | None = None, zoom: float | None = None,
+                 cache_dir: str | Path | None = None) -> None:
+        self.split = split
         self.seeds = split_seeds(split, n)
         self.files: list[Path] | None = None
         if cache_dir is not None:
             folder = Path(cache_dir) / split
             manifest = json.loads((folder / MANIFEST).read_text())
-            cached_hw = tuple(manifest["hw"])
-            if hw is not None and tuple(hw) != cached_hw:
-                raise ValueError(f"{folder} was written at {cached_hw}, not {tuple(hw)}")
-            if tuple(manifest["families"]) != self.families or float(manifest["zoom"]) != self.zoom:
-                raise ValueError(f"{folder} holds families {manifest['families']} at zoom {manifest['zoom']}, "
-                                 f"not {list(self.families)} at {self.zoom}")
+            cached = {"hw": tuple(manifest["hw"]), "families": tuple(manifest["families"]),
+                      "zoom": float(manifest["zoom"])}
+            asked = {"hw": None if hw is None else tuple(hw), "families": None if families is None else tuple(families),
+                     "zoom": None if zoom is None else float(zoom)}
+            for key, value in asked.items():
+                if value is not None and value != cached[key]:
+                    raise ValueError(f"{folder} was written with {key} {cached[key]}, not {value}")
             self.files = cached_files(folder)[:n]
-            hw = cached_hw
+            hw, families, zoom = cached["hw"], cached["families"], cached["zoom"]
         self.hw = tuple(hw or (192, 640))
+        self.families = tuple(families or FAMILIES)
+        self.zoom = float(zoom or 2.0)
 
     def __len__(self) -> int:
         return len(self.files) if self.files is not None else len(self.seeds)

@@ -80,23 +80,34 @@ class SideTask(Task):
 
 
 class FusionTask(Task):
-    """SHG-Fusion on the outputs of the trained (frozen) MT-TW-SMNet and RGBD-SHG-SIDENet."""
+    """SHG-Fusion on the outputs of the trained (frozen) upstream models, fed as the pipeline feeds it.
+
+    With ``stereo_source='learned'`` the stereo map is MT-TW-SMNet's stereo branch and RGBD-SHG-SIDENet
+    samples it in the tele FOV. With ``'classical'`` the stereo map is the classical completion of SGBM
+    (what the pipeline's ``shg``/``full`` modes use with stereo=classical) and RGBD-SHG-SIDENet samples
+    SGBM's centre; no MT-TW-SMNet is needed.
+    """
 
     def __call__(self, batch, generator):
-        mt, side = self.upstream["mt-tw-smnet"], self.upstream["rgbd-shg-sidenet"]
+        side = self.upstream["rgbd-shg-sidenet"]
+        tele = batch["tele_mask"]
         with torch.no_grad():
-            sm = mt(batch["wide"], batch["tele_w"], run_sm=True, run_side=False).sm.disparity
-            centre = torch.where(batch["tele_mask"], sm, torch.zeros_like(sm))
-            src_valid = batch["tele_mask"]
-            sparse, valid = sparse_samples(centre, src_valid, batch["tele_mask"],
-                                           torch.zeros(sm.shape[0], dtype=torch.bool, device=sm.device), generator)
+            if self.cfg.stereo_source == "learned":
+                sm = self.upstream["mt-tw-smnet"](batch["wide"], batch["tele_w"], run_sm=True, run_side=False).sm.disparity
+                centre, centre_valid = sm, tele
+            else:
+                sm = batch["completion"]
+                centre, centre_valid = batch["sgbm"], batch["sgbm_valid"] & tele
+            no_surround = torch.zeros(sm.shape[0], dtype=torch.bool, device=sm.device)
+            sparse, valid = sparse_samples(centre, centre_valid, tele, no_surround, generator)
             kwargs = {"sparse": sparse}
             if getattr(side.cfg, "validity_channel", False):
                 kwargs["valid"] = valid
             if getattr(side.cfg, "prior_channel", False):
                 kwargs["prior"] = batch["completion"].unsqueeze(1)
             rgbd = side(batch["wide"], **kwargs).disparity
-        return StepOutput(self.net(rgbd.unsqueeze(1), sm.unsqueeze(1), image=batch["wide"]))
+        image = batch["wide"] if self.net.cfg.image_channel else None
+        return StepOutput(self.net(rgbd.unsqueeze(1), sm.unsqueeze(1), image=image))
 
 
 TASKS = {"mt-tw-smnet": StereoTask, "rgbd-shg-sidenet": SideTask, "shg-fusion": FusionTask}

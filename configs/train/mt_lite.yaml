@@ -1,4 +1,5 @@
 # MT-TW-SMNet, lite profile: the paper's multitask stereo + single-image network, L = L_SM + 1.0 * L_SIDE.
+# Sized for about 90 minutes on one CPU thread (4.5 s per step at batch 4, 160x384).
 # Resume:  python -m app train --config configs/train/mt_lite.yaml --resume
 name: mt-tw-smnet
 architecture: mt-tw-smnet
@@ -7,11 +8,11 @@ version: 0.1.0
 run_dir: runs/mt_lite
 store: model_store
 seed: 0
-steps: 6000
+steps: 1200
 batch_size: 4
 lr: 0.001
 warmup_steps: 100
-val_every: 250
+val_every: 200
 threads: 1
 work_width: 384
 data: {cache_dir: data/prepared, families: [street, indoor, layers], hw: [160, 384], n_train: 2000, n_val: 48}

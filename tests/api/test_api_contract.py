@@ -1,5 +1,5 @@
 """openapi.yaml is the contract: it must equal what the app serves. Regenerate it with
-``python -m app.api.export_openapi`` after an intended API change."""
+``python -m app openapi`` after an intended API change."""
 
 from __future__ import annotations
 
@@ -8,7 +8,7 @@ import json
 import pytest
 import yaml
 
-from app.api.export_openapi import OPENAPI_PATH, main
+from app.api.export_openapi import OPENAPI_PATH, export
 from app.main import create_app
 from app.settings import Settings
 
@@ -16,8 +16,8 @@ from app.settings import Settings
 def test_openapi_yaml_matches_the_app():
     committed = yaml.safe_load(OPENAPI_PATH.read_text())
     served = json.loads(json.dumps(create_app(Settings()).openapi()))
-    assert committed == served, "openapi.yaml is out of date: run python -m app.api.export_openapi"
-    assert main(["--check"]) == 0
+    assert committed == served, "openapi.yaml is out of date: run python -m app openapi"
+    assert export(check=True) == 0
 
 
 def test_contract_content():

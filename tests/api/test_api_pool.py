@@ -75,14 +75,21 @@ async def test_timeout_drops_the_waiting_job(slow, pair):
     dropped0 = counter(before, 'tw_jobs_total{outcome="dropped"}')
     t0 = time.monotonic()
     running, waiting = await asyncio.gather(
-        slow.post(URL, files=files(pair), headers={"X-Request-ID": "long-sleep=4.5"}),
+        slow.post(URL, files=files(pair), headers={"X-Request-ID": "long-sleep=6"}),
         slow.post(URL, files=files(pair), headers={"X-Request-ID": "victim"}))
     elapsed = time.monotonic() - t0
-    assert 2.9 < elapsed < 4.4, elapsed  # both answered at the 3 s timeout, not after the 4.5 s job
+    assert 2.9 < elapsed < 5.5, elapsed  # both answered at the 3 s timeout, not after the 6 s job
     assert_problem(running, 504, "did not finish")
     assert_problem(waiting, 504, "dropped")
     # Let the long job end: the waiting one must never run afterwards.
-    await asyncio.sleep(max(0.0, 4.5 - (time.monotonic() - t0)) + 1.0)
+    deadline = time.monotonic() + 60
+    while True:
+        after = (await slow.get("/metrics")).text
+        if counter(after, 'tw_jobs_total{outcome="completed"}') > done0 and counter(after, "tw_workers_busy") == 0:
+            break
+        assert time.monotonic() < deadline, after
+        await asyncio.sleep(0.2)
+    await asyncio.sleep(1.0)  # time enough for a wrongly queued job to start
     after = (await slow.get("/metrics")).text
     assert counter(after, 'tw_jobs_total{outcome="dropped"}') == dropped0 + 1
     assert counter(after, 'tw_jobs_total{outcome="completed"}') == done0 + 1  # the long one only

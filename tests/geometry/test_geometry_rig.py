@@ -60,9 +60,10 @@ def test_masks_partition_and_seam_straddles_the_border():
     assert ring == 9
 
 
-def test_scaled_rig_keeps_the_relative_rectangle():
+def test_rect_for_a_working_size_keeps_the_relative_rectangle():
     rig = TeleWideRig.centred((375, 1242))
-    small = rig.scaled(384 / 1242, tele_hw=rig.tele_hw)
-    assert small.wide_hw == (116, 384)
-    x0, y0, x1, y1 = small.tele_rect
-    assert abs(x0 - 96) <= 1 and abs(x1 - 288) <= 1
+    x0, y0, x1, y1 = rig.rect_for_size((116, 384))
+    assert abs(x0 - 96) <= 1 and abs(x1 - 288) <= 1 and abs(y0 - 29) <= 1 and abs(y1 - 87) <= 1
+    # tiny working sizes still give a usable rectangle inside the frame
+    x0, y0, x1, y1 = TeleWideRig.centred((96, 320), 3.0).rect_for_size((8, 16))
+    assert 0 <= x0 < x1 <= 16 and 0 <= y0 < y1 <= 8 and x1 - x0 >= 4

@@ -103,7 +103,8 @@ def test_mt_branch_switches():
     assert torch.allclose(both.side.disparity, side_only.side.disparity)
     assert torch.allclose(both.sm.disparity, sm_only.sm.disparity)
 
-    tw = build_network("mt-tw-smnet", dict(network_config("mt-tw-smnet", "tiny").to_dict(), side_branch=False))
+    tiny = network_config("mt-tw-smnet", "tiny").to_dict()
+    tw = build_network("mt-tw-smnet", dict(tiny, side_branch=False))
     assert tw.side_stack is None
     assert tw.eval()(**inputs).side is None
 
@@ -138,3 +139,15 @@ def test_sidenet_accepts_channel_axis_and_nan():
         b = net(x["image"], x["sparse"], x["valid"], zero_prior).disparity
     assert torch.equal(flat, chan)
     assert torch.isfinite(a).all() and torch.equal(a, b)
+
+
+@pytest.mark.parametrize("name", list(NETWORKS))
+def test_forward_follows_the_device_of_module_and_inputs(name):
+    """No tensor is created on a fixed device inside forward: on the 'meta' device (shapes only, no
+    data) any CPU tensor made inside forward would fail to mix with the inputs."""
+    net = build_network(name, "tiny")
+    inputs = {k: v.to("meta") for k, v in example_inputs(net, batch=2, hw=HW).items()}
+    net = net.to("meta").train()
+    for out in outputs(net(**inputs)):
+        assert all(t.device.type == "meta" for t in (out.disparity, out.confidence, *out.intermediates))
+        assert out.disparity.shape == (2, *HW)

@@ -167,7 +167,10 @@ def test_synthetic_dataset_on_the_fly_and_from_a_cache_agree(tmp_path):
     for i in range(2):
         for key in ("wide", "tele_w", "disparity", "valid", "occlusion"):
             assert torch.equal(cached[i][key], items[i][key]), key
-    with pytest.raises(ValueError, match="written at"):
+    assert cached.families == ("street", "indoor", "layers") and cached.zoom == 2.0
+    with pytest.raises(ValueError, match="written with hw"):
         datasets.SyntheticTeleWide("val", 2, (96, 320), cache_dir=tmp_path)
+    with pytest.raises(ValueError, match="written with families"):
+        datasets.SyntheticTeleWide("val", 2, families=("street",), cache_dir=tmp_path)
     with pytest.raises(IndexError):
         cached[2]

@@ -53,7 +53,8 @@ def test_d1_surrogate_threshold():
     mask = labelled_mask(gt)
     assert d1_surrogate(pred, gt, mask, tau).item() == pytest.approx(sum(per_pixel) / 4, rel=1e-5)
     # A gross error counts as one outlier (~1), whatever its size.
-    assert d1_surrogate(maps([80.0]), maps([10.0]), labelled_mask(maps([10.0])), tau).item() == pytest.approx(1.0)
+    gross = d1_surrogate(maps([80.0]), maps([10.0]), labelled_mask(maps([10.0])), tau)
+    assert gross.item() == pytest.approx(1.0)
     huber_only = pixel_loss(pred, gt, mask, "huber")
     mixed = pixel_loss(pred, gt, mask, "huber_d1", d1_weight=2.0, tau=tau)
     assert mixed.item() == pytest.approx(huber_only.item() + 2.0 * sum(per_pixel) / 4, rel=1e-5)

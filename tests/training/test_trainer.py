@@ -65,6 +65,9 @@ def test_fusion_trains_on_frozen_upstream_models(tmp_path, cache):
     assert "shg-fusion" in latest_versions(tmp_path / "store")
     weights = load_file(str(latest_versions(tmp_path / "store")["shg-fusion"] / "model.safetensors"))
     assert all(torch.isfinite(v).all() for v in weights.values())
+    # the classical variant needs only the RGBD model upstream
+    train(_cfg(tmp_path, cache, "shg-fusion", "fusion-classical", steps=2, stereo_source="classical",
+               upstream={"rgbd-shg-sidenet": "rgbd-shg-sidenet"}))
 
 
 def test_data_order_and_schedule_are_functions_of_the_step():

@@ -1,7 +1,7 @@
 """Layers: a real photograph cut into planar layers along its own segment boundaries, after "learning
 stereo from single images" (Watson et al., 2020); the size defaults to 375 x 1242.
 
-The photo is segmented (Felzenszwalb); each segment becomes a plane through the wide camera's rays at
+The photo is segmented (Felzenszwalb, or SLIC superpixels for smooth photos); each segment becomes a plane through the wide camera's rays at
 its pixels, so the wide view is the photo itself. Depths follow the usual ground heuristic: a horizon
 row is drawn, wide segments low in the image lie on a slanted ground plane, other segments stand
 upright where their bottom meets the ground (higher in the image = farther), segments above the
@@ -88,7 +88,8 @@ def _layer_planes(rng, labels: np.ndarray, focal: float, n: int) -> list[np.ndar
         if bottom <= horizon + 2:
             inv = far * rng.uniform(0.3, 3.0)
             plane = np.array([0.0, 0.0, inv])
-        elif width > 0.35 * W and ys.mean() > horizon + 0.25 * (H - horizon) and rng.random() < 0.8:
+        elif (width > 0.35 * W and ys.min() > horizon + 2 and ys.mean() > horizon + 0.25 * (H - horizon)
+              and rng.random() < 0.8):
             plane = ground * rng.uniform(0.85, 1.15)
         else:
             inv = max(float(ground @ [0, bottom, 1]), far) * rng.uniform(0.8, 1.25)
@@ -109,7 +110,7 @@ def _layer_planes(rng, labels: np.ndarray, focal: float, n: int) -> list[np.ndar
 
 def _colour_stats(img: np.ndarray, labels: np.ndarray, n: int) -> tuple[np.ndarray, np.ndarray]:
     flat = labels.ravel()
-    count = np.bincount(flat, minlength=n)[:, None].astype(np.float64)
+    count = np.maximum(np.bincount(flat, minlength=n), 1)[:, None].astype(np.float64)
     px = img.reshape(-1, 3).astype(np.float64) / 255.0
     mean = np.stack([np.bincount(flat, px[:, c], n) for c in range(3)], 1) / count
     sq = np.stack([np.bincount(flat, px[:, c] ** 2, n) for c in range(3)], 1) / count

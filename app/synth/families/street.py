@@ -194,7 +194,7 @@ def build(rng: np.random.Generator, hw: tuple[int, int], library: TextureLibrary
         surfaces += _car(rng, library, lane, rng.uniform(6.0, 70.0), rng.uniform(-0.05, 0.05), lc, wc)
     for _ in range(rng.integers(0, 3)):  # pedestrians crossing
         surfaces += _person(rng, library, rng.uniform(-road_w / 2, road_w / 2), rng.uniform(4.0, 30.0))
-    if rng.random() < 0.35:  # something close to the camera: the largest disparities
+    if rng.random() < 0.5:  # something close to the camera: the largest disparities
         x = cam_x + rng.choice([-1, 1]) * rng.uniform(1.2, 2.5)
         surfaces += _pole(rng, library, x, rng.uniform(2.2, 3.5), near=True)
 

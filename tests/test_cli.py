@@ -1,0 +1,65 @@
+"""The command line, run as a user runs it: real files in, real files out."""
+
+import subprocess
+import sys
+
+import cv2
+import numpy as np
+import pytest
+
+from app import formats
+from app.cli import main
+
+
+@pytest.fixture
+def pair_files(tmp_path, pair):
+    w, t = tmp_path / "wide.png", tmp_path / "tele.png"
+    cv2.imwrite(str(w), cv2.cvtColor(pair.wide, cv2.COLOR_RGB2BGR))
+    cv2.imwrite(str(t), cv2.cvtColor(pair.tele, cv2.COLOR_RGB2BGR))
+    return w, t
+
+
+def test_predict_writes_each_format(tmp_path, pair_files, empty_store, pair):
+    w, t = pair_files
+    H, W = pair.wide.shape[:2]
+    for name in ("d.png", "d.npy", "d.pfm"):
+        out = tmp_path / name
+        assert main(["predict", "--wide", str(w), "--tele", str(t), "--out", str(out), "--store", str(empty_store)]) == 0
+        d = formats.decode_disparity_upload(out.read_bytes())
+        assert d.shape == (H, W)
+        assert np.nanmedian(np.abs(d - pair.disparity_px)) < 1.0
+    ply = tmp_path / "p.ply"
+    conf = tmp_path / "c.npy"
+    main(["predict", "--wide", str(w), "--tele", str(t), "--out", str(ply), "--focal-px", "200", "--baseline-m",
+          "0.1", "--confidence", str(conf), "--store", str(empty_store)])
+    pts, cols = formats.decode_ply(ply.read_bytes())
+    assert len(pts) > 0.9 * H * W and np.nanmedian(pts[:, 2]) == pytest.approx(200 * 0.1 / pair.disparity_px, rel=0.2)
+    c = np.load(conf)
+    assert c.shape == (H, W) and 0 <= c.min() and c.max() <= 1
+
+
+def test_a_mode_without_its_model_fails_with_the_model_named(pair_files, empty_store, tmp_path):
+    w, t = pair_files
+    with pytest.raises(SystemExit, match="rgbd-shg-sidenet"):
+        main(["predict", "--wide", str(w), "--tele", str(t), "--out", str(tmp_path / "x.png"), "--mode", "full",
+              "--store", str(empty_store)])
+
+
+def test_bokeh_reuses_a_disparity(pair_files, tmp_path, pair):
+    w, _ = pair_files
+    d = np.full(pair.wide.shape[:2], 4.0, np.float32)
+    d[:, : d.shape[1] // 2] = 20.0
+    np.save(tmp_path / "d.npy", d)
+    out = tmp_path / "b.png"
+    assert main(["bokeh", "--wide", str(w), "--disparity", str(tmp_path / "d.npy"), "--focus", "10,10",
+                 "--out", str(out)]) == 0
+    img = cv2.imread(str(out))
+    assert img.shape == pair.wide.shape
+    with pytest.raises(SystemExit, match="focus"):
+        main(["bokeh", "--wide", str(w), "--disparity", str(tmp_path / "d.npy"), "--focus", "9999,10",
+              "--out", str(out)])
+
+
+def test_module_entry_point_prints_help():
+    r = subprocess.run([sys.executable, "-m", "app", "--help"], capture_output=True, text=True, timeout=60)
+    assert r.returncode == 0 and "predict" in r.stdout and "serve" in r.stdout
