@@ -2,7 +2,7 @@
 
     python -m app predict  --wide W.png --tele T.png --out OUT [--mode full] [--stereo learned|classical] ...
     python -m app bokeh    --wide W.png (--tele T.png | --disparity D.npy|D.png) --focus X,Y --out OUT.jpg
-    python -m app serve    [--host 127.0.0.1] [--port 8000] [--engine local|ray]
+    python -m app serve    [--host 127.0.0.1] [--port 8000] [--engine local|ray] [--serve-config YAML]
     python -m app synth    --split train --n 2000 --hw 192x640 --out data/synth
     python -m app train    --config configs/train/rgbd_lite.yaml [--resume]
     python -m app evaluate [--dataset synth-test|motorcycle|kitti:DIR|sceneflow:DIR|middlebury:DIR] ...
@@ -140,9 +140,15 @@ def cmd_serve(args) -> int:
     if args.store:
         os.environ["TW_MODEL_STORE"] = str(args.store)
     if args.engine == "ray":
-        from app.deploy.ray_serve import serve_forever
+        try:
+            from app.deploy.ray_serve import serve_forever
+        except ModuleNotFoundError as exc:
+            if (exc.name or "").split(".")[0] != "ray":
+                raise
+            raise SystemExit("error: --engine ray needs Ray Serve, an optional extra: "
+                             "pip install -c constraints.txt '.[ray]'") from None
 
-        return serve_forever(args.host, args.port)
+        return serve_forever(args.host, args.port, args.serve_config, args.store)
     import uvicorn
 
     uvicorn.run("app.main:create_app", factory=True, host=args.host, port=args.port, log_level=args.log_level)
@@ -238,6 +244,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--host", default="127.0.0.1")
     p.add_argument("--port", type=int, default=8000)
     p.add_argument("--engine", choices=["local", "ray"], default="local")
+    p.add_argument("--serve-config", type=Path, default=None,
+                   help="--engine ray: the Serve config (default docker/ray/serve.yaml)")
     p.add_argument("--store", type=Path, default=None)
     p.add_argument("--log-level", default="info")
     p.set_defaults(func=cmd_serve)

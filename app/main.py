@@ -1,17 +1,21 @@
 """The application factory: ``uvicorn app.main:create_app --factory``.
 
 Nothing heavy happens at import. :func:`create_app` builds the FastAPI app, its middleware and its
-metrics; the lifespan loads and verifies the model registry, starts the worker pool (whose workers
-each load and warm the models; /readyz says when they are done), builds the service, and on shutdown
-lets the workers finish their jobs and stops them.
+metrics; the lifespan loads and verifies the model registry, starts the job runner, builds the service,
+and on shutdown stops the runner.
+
+The job runner is how a job reaches a model, and the only thing that differs between hosts. On one
+machine it is the worker pool (:func:`worker_pool_runner`: processes that each load and warm the models;
+/readyz says when they are done; on shutdown they finish their jobs). On Ray Serve it is a deployment
+handle (:mod:`app.deploy.ray_serve`). Routes, schemas, validation and errors are the same code on both.
 """
 
 from __future__ import annotations
 
 import asyncio
 import logging
-from contextlib import asynccontextmanager
-from typing import Any, Callable
+from contextlib import AbstractAsyncContextManager, asynccontextmanager
+from typing import Any, AsyncIterator, Callable
 
 from fastapi import FastAPI
 from fastapi.openapi.utils import get_openapi
@@ -33,11 +37,36 @@ DESCRIPTION = (
 )
 
 
+#: Starts a job runner for the settings, yields it (a :class:`app.services.inference.JobRunner`) and
+#: stops it on exit.
+RunnerFactory = Callable[[Settings], AbstractAsyncContextManager[Any]]
+
+
+def worker_pool_runner(execute: Callable[[Any, Any], Any] | None = None) -> RunnerFactory:
+    """The single-machine runner: the worker pool of ``settings.workers`` processes, each running
+    ``execute`` (:func:`app.inference.jobs.execute` by default) on its own pipeline."""
+
+    @asynccontextmanager
+    async def start(settings: Settings) -> AsyncIterator[Any]:
+        from app.inference import jobs
+        from app.inference.worker_pool import WorkerPool, WorkerSpec
+
+        spec = WorkerSpec(str(settings.model_store.resolve()), settings.threads_per_worker, settings.warmup,
+                          settings.log_level, execute=execute or jobs.execute)
+        pool = WorkerPool(spec, settings.workers, settings.queue_size, settings.start_method)
+        pool.start()
+        try:
+            yield pool
+        finally:
+            await asyncio.to_thread(pool.stop, settings.shutdown_grace_s)
+            log.info("worker pool stopped")
+
+    return start
+
+
 @asynccontextmanager
 async def lifespan(app: FastAPI):
-    from app.inference import jobs
     from app.inference.registry import ModelRegistry
-    from app.inference.worker_pool import WorkerPool, WorkerSpec
     from app.services import jsonlog
     from app.services.inference import InferenceService
 
@@ -48,22 +77,17 @@ async def lifespan(app: FastAPI):
     cards = registry.cards()
     log.info("model store %s: %d loaded, %d refused", store, sum(c.loaded for c in cards),
              sum(not c.loaded for c in cards), extra={"models": [c.tag for c in cards if c.loaded]})
-    spec = WorkerSpec(str(store), settings.threads_per_worker, settings.warmup, settings.log_level,
-                      execute=app.state.executor or jobs.execute)
-    pool = WorkerPool(spec, settings.workers, settings.queue_size, settings.start_method)
-    pool.start()
-    service = InferenceService(settings, registry, pool)
-    if not any(m.available for m in service.fusion_modes() if m.name == settings.default_mode):
-        log.warning("the default mode %r cannot run with the loaded models; requests without a mode get 409",
-                    settings.default_mode)
-    app.state.service = service
-    app.state.metrics.bind_pool(pool.status)
-    try:
-        yield
-    finally:
-        app.state.metrics.bind_pool(lambda: None)
-        await asyncio.to_thread(pool.stop, settings.shutdown_grace_s)
-        log.info("worker pool stopped")
+    async with app.state.runner(settings) as runner:
+        service = InferenceService(settings, registry, runner)
+        if not any(m.available for m in service.fusion_modes() if m.name == settings.default_mode):
+            log.warning("the default mode %r cannot run with the loaded models; requests without a mode get "
+                        "409", settings.default_mode)
+        app.state.service = service
+        app.state.metrics.bind_pool(runner.status)
+        try:
+            yield
+        finally:
+            app.state.metrics.bind_pool(lambda: None)
 
 
 def _openapi(app: FastAPI) -> Callable[[], dict[str, Any]]:
@@ -79,14 +103,19 @@ def _openapi(app: FastAPI) -> Callable[[], dict[str, Any]]:
     return build
 
 
-def create_app(settings: Settings | None = None, *, executor: Callable[[Any, Any], Any] | None = None) -> FastAPI:
-    """The service. ``executor`` replaces :func:`app.inference.jobs.execute` in the workers (a module-level
-    function, pickled by name); tests use it to wrap jobs with delays."""
+def create_app(settings: Settings | None = None, *, executor: Callable[[Any, Any], Any] | None = None,
+               runner: RunnerFactory | None = None) -> FastAPI:
+    """The service. ``runner`` is how jobs reach a model: the worker pool by default, a Ray Serve
+    deployment handle in :mod:`app.deploy.ray_serve`. ``executor`` replaces
+    :func:`app.inference.jobs.execute` in the default pool's workers (a module-level function, pickled by
+    name); tests use it to wrap jobs with delays. Give one or the other, not both."""
+    if runner is not None and executor is not None:
+        raise ValueError("executor belongs to the default worker pool; with a runner, give the runner its own")
     settings = settings or Settings()
     app = FastAPI(title="Tele-wide depth and bokeh", version=API_VERSION, description=DESCRIPTION,
                   lifespan=lifespan)
     app.state.settings = settings
-    app.state.executor = executor
+    app.state.runner = runner or worker_pool_runner(executor)
     app.state.metrics = ServiceMetrics()
     app.include_router(api_router, prefix="/v1")
     app.include_router(api_router, include_in_schema=False)  # the unversioned alias of /v1

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 from fastapi import APIRouter
 
-from app.api.routes import bokeh, catalog, disparity, health
+from app.api.routes import bokeh, catalog, demo, disparity, health
 
 api_router = APIRouter()
 api_router.include_router(disparity.router)
@@ -13,3 +13,4 @@ api_router.include_router(catalog.router)
 
 root_router = APIRouter()
 root_router.include_router(health.router)
+root_router.include_router(demo.router)

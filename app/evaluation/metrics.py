@@ -75,7 +75,8 @@ class MetricAccumulator:
     sum_err: dict[str, float] = field(default_factory=lambda: dict.fromkeys(REGIONS, 0.0))
     samples: int = 0
 
-    def add(self, pred: np.ndarray, gt: np.ndarray, rig: TeleWideRig, valid: np.ndarray | None = None) -> None:
+    def add(self, pred: np.ndarray, gt: np.ndarray, rig: TeleWideRig,
+            valid: np.ndarray | None = None) -> None:
         """Add one sample: ``pred``, ``gt`` (and ``valid``) are (H, W) in wide pixels, H, W = rig.wide_hw."""
         for name, a in (("pred", pred), ("gt", gt)) + ((("valid", valid),) if valid is not None else ()):
             if np.shape(a) != tuple(rig.wide_hw):

@@ -27,6 +27,10 @@ NORM_MEAN, NORM_STD = 128.0, 40.0  # grey level statistics both views are normal
 class SgbmConfig:
     """StereoSGBM settings; sizes in tele pixels unless named otherwise.
 
+    The defaults were chosen on synthetic validation data (docs/tuning.md); ``max_disparity_wide_px`` is
+    that data's 99.9th percentile inside the tele FOV and is a property of the rig and image size, so a
+    deployment should set it for its camera (it also sets SGBM's cost: numDisparities grows with it).
+
     Attributes:
         max_disparity_wide_px: the largest disparity expected, in wide pixels; numDisparities is this times
             tele_px_per_wide_px, rounded up to a multiple of 16.
@@ -41,15 +45,15 @@ class SgbmConfig:
             over the full range; matches that land outside the tele image fail the left-right check.
         photometric: 'meanstd' (normalise each grey image to a common mean/std) or 'hist' (match the left
             view's histogram to the tele's); the tele camera's exposure and white balance differ.
-        use_wls: refine with the ximgproc WLS disparity filter (off by default: it fills holes with
-            guesses and blurs thin structures).
+        use_wls: refine with the ximgproc WLS disparity filter (off by default: it blurs thin structures
+            and its confidence is 0 in a band along the image borders, which become NaN).
         wls_lambda, wls_sigma: WLS filter parameters.
     """
 
-    max_disparity_wide_px: float = 64.0
-    block_size: int = 5
+    max_disparity_wide_px: float = 184.0
+    block_size: int = 9
     p1_per_px: int = 8
-    p2_per_px: int = 32
+    p2_per_px: int = 160
     uniqueness_ratio: int = 10
     speckle_window: int = 100
     speckle_range: int = 2
@@ -89,7 +93,8 @@ def normalise_pair(left_rgb: np.ndarray, right_rgb: np.ndarray, method: str) -> 
         return np.clip(matched.reshape(gl.shape), 0, 255).astype(np.uint8), gr.astype(np.uint8)
 
     def meanstd(g: np.ndarray) -> np.ndarray:
-        return np.clip((g - g.mean()) / max(float(g.std()), 1e-3) * NORM_STD + NORM_MEAN, 0, 255).astype(np.uint8)
+        z = (g - g.mean()) / max(float(g.std()), 1e-3)
+        return np.clip(z * NORM_STD + NORM_MEAN, 0, 255).astype(np.uint8)
 
     return meanstd(gl), meanstd(gr)
 
@@ -144,18 +149,28 @@ def sgbm_tele(left: np.ndarray, right: np.ndarray, ndisp: int,
     d_l[raw_l[:, crop] < 0] = np.nan
     d_r[raw_r[:, crop] <= (right_matcher.getMinDisparity() - 1) * SGBM_SCALE] = np.nan
     if config.use_wls:
-        wls = cv2.ximgproc.createDisparityWLSFilter(matcher)
-        wls.setLambda(config.wls_lambda)
-        wls.setSigmaColor(config.wls_sigma)
-        filtered = wls.filter(raw_l, lp, disparity_map_right=raw_r)[:, crop].astype(np.float32) / SGBM_SCALE
-        conf = wls.getConfidenceMap()[:, crop].astype(np.float32) / 255.0
-        keep = (conf > 0) & (filtered >= 0)
-        return np.where(keep, filtered, np.nan).astype(np.float32), np.where(keep, conf, 0).astype(np.float32)
+        return _wls_refine(matcher, raw_l, raw_r, lp, crop, config)
     diff = lr_consistency(d_l, d_r)
     keep = diff <= config.lr_max_diff_px
     # consistent within tolerance -> confidence in [exp(-1), 1], decaying with the left-right disagreement
     conf = np.where(keep, np.exp(-(diff / max(config.lr_max_diff_px, 1e-3)) ** 2), 0)
     return np.where(keep, d_l, np.nan).astype(np.float32), conf.astype(np.float32)
+
+
+def _wls_refine(matcher: cv2.StereoSGBM, raw_l: np.ndarray, raw_r: np.ndarray, guide: np.ndarray, crop: slice,
+                config: SgbmConfig) -> tuple[np.ndarray, np.ndarray]:
+    """The ximgproc WLS filter over SGBM's raw left/right outputs (padded), guided by the left view.
+
+    WLS does its own left-right check and returns a confidence map (0-255); pixels it gives confidence 0
+    become NaN. Returns (disparity, confidence) cropped to the unpadded columns, as :func:`sgbm_tele`.
+    """
+    wls = cv2.ximgproc.createDisparityWLSFilter(matcher)
+    wls.setLambda(config.wls_lambda)
+    wls.setSigmaColor(config.wls_sigma)
+    filtered = wls.filter(raw_l, guide, disparity_map_right=raw_r)[:, crop].astype(np.float32) / SGBM_SCALE
+    conf = wls.getConfidenceMap()[:, crop].astype(np.float32) / 255.0
+    keep = (conf > 0) & (filtered >= 0)
+    return np.where(keep, filtered, np.nan).astype(np.float32), np.where(keep, conf, 0).astype(np.float32)
 
 
 def _confidence_to_wide(conf_tele: np.ndarray, disp_wide: np.ndarray, rig: TeleWideRig) -> np.ndarray:

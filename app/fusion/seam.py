@@ -39,13 +39,13 @@ class SeamConfig:
 
 def _check_inputs(wide: np.ndarray, disparity: np.ndarray, rig: TeleWideRig) -> None:
     if wide.shape[:2] != tuple(rig.wide_hw) or wide.dtype != np.uint8:
-        raise InvalidInput(f"wide image must be uint8 {tuple(rig.wide_hw)}(x3), got {wide.dtype} {wide.shape}")
+        raise InvalidInput(f"wide image must be uint8 {tuple(rig.wide_hw)}x3, got {wide.dtype} {wide.shape}")
     if disparity.shape != tuple(rig.wide_hw):
         raise InvalidInput(f"disparity is {disparity.shape}, the rig's wide image is {tuple(rig.wide_hw)}")
 
 
 def fgs_normalised(wide: np.ndarray, values: np.ndarray, weight: np.ndarray, lam: float, sigma_color: float,
-                   lambda_attenuation: float = 0.25, num_iter: int = 3) -> np.ndarray:
+                   lambda_attenuation: float = 0.25, num_iter: int = 3) -> tuple[np.ndarray, np.ndarray]:
     """Weighted FGS: ``FGS(v * w) / FGS(w)``, guided by ``wide``.
 
     Dividing by the filtered weight makes pixels with weight 0 (holes, low confidence) take values from
@@ -56,7 +56,8 @@ def fgs_normalised(wide: np.ndarray, values: np.ndarray, weight: np.ndarray, lam
         values: (H, W) float; entries with weight 0 are ignored (may be NaN).
         weight: (H, W) float >= 0.
     Returns:
-        (H, W) float32; NaN where no weight reached the pixel.
+        (values float32 (H, W), NaN where no weight reached the pixel;
+         support float32 (H, W), the filtered weight ``FGS(w)``).
     """
     w = np.asarray(weight, np.float32)
     v = np.where(w > 0, np.nan_to_num(np.asarray(values, np.float32)), 0).astype(np.float32)
@@ -64,7 +65,7 @@ def fgs_normalised(wide: np.ndarray, values: np.ndarray, weight: np.ndarray, lam
     num = cv2.ximgproc.fastGlobalSmootherFilter(guide, v * w, lam, sigma_color, lambda_attenuation, num_iter)
     den = cv2.ximgproc.fastGlobalSmootherFilter(guide, w, lam, sigma_color, lambda_attenuation, num_iter)
     with np.errstate(invalid="ignore", divide="ignore"):
-        return np.where(den > 1e-4, num / den, np.nan).astype(np.float32)
+        return np.where(den > 1e-4, num / den, np.nan).astype(np.float32), den.astype(np.float32)
 
 
 def smooth_seam(wide: np.ndarray, disparity: np.ndarray, rig: TeleWideRig,
@@ -82,7 +83,7 @@ def smooth_seam(wide: np.ndarray, disparity: np.ndarray, rig: TeleWideRig,
     d = np.asarray(disparity, np.float32)
     _check_inputs(wide, d, rig)
     valid = np.isfinite(d)
-    smoothed = fgs_normalised(wide, d, valid.astype(np.float32), config.lam, config.sigma_color,
+    smoothed, _ = fgs_normalised(wide, d, valid.astype(np.float32), config.lam, config.sigma_color,
                               config.lambda_attenuation, config.num_iter)
     replace = rig.seam_mask(config.width_px) & valid & np.isfinite(smoothed)
     return np.where(replace, smoothed, d).astype(np.float32)

@@ -39,7 +39,7 @@ def fixed_scores(hw: tuple[int, int], seed: int) -> np.ndarray:
 def _take_lowest(scores: np.ndarray, candidates: np.ndarray, rate: float) -> np.ndarray:
     """Bool mask of the ``round(rate * n)`` candidate pixels with the lowest scores."""
     idx = np.flatnonzero(candidates)
-    k = int(round(rate * idx.size))
+    k = round(rate * idx.size)
     chosen = np.zeros(candidates.size, bool)
     if k:
         chosen[idx[np.argpartition(scores.ravel()[idx], k - 1)[:k]]] = True

@@ -4,8 +4,10 @@ A stereo estimate exists only inside the tele FOV (and has holes there). These f
 that has no centre estimate from the wide image and the centre estimate alone -- no trained model:
 
 * :func:`row_fill` -- the baseline: the nearest valid centre value in the same row.
-* :func:`background_planes` -- robust planes fitted per horizontal band to the farthest centre disparities
-  (the background) and extended outward; the surround far from the centre is mostly background.
+* :func:`background_planes` -- robust planes fitted per horizontal band to the farthest ``quantile`` of the
+  centre disparities (the background) and extended outward; the surround far from the centre is mostly
+  background. (On our synthetic validation data the best ``quantile`` was 1.0: the band's dominant plane,
+  see docs/tuning.md.)
 * :func:`geodesic_fill` -- the nearest centre value along image paths that are expensive across colour
   edges, so objects cut by the tele border continue outward until their edge; beyond a geodesic distance
   cut-off the background planes are used.
@@ -39,7 +41,8 @@ class PlaneConfig:
 
     Attributes:
         n_bands: horizontal bands the tele FOV's rows are split into; one plane per band.
-        quantile: the fraction of each band's centre pixels with the smallest disparity taken as background.
+        quantile: the fraction of each band's centre pixels with the smallest disparity taken as background
+            (1.0: all of them, the band's dominant plane wins the RANSAC).
         vertical: 'plane' extends the top/bottom band's plane above/below the tele FOV with its fitted
             vertical slope; 'constant' holds the value of the FOV's top/bottom row.
         inlier_px: RANSAC inlier threshold and IRLS (Huber) scale, wide pixels.
@@ -49,14 +52,14 @@ class PlaneConfig:
         max_points: background points per band are subsampled to this many for speed.
     """
 
-    n_bands: int = 4
-    quantile: float = 0.35
+    n_bands: int = 8
+    quantile: float = 1.0
     vertical: str = "plane"
     inlier_px: float = 1.0
     ransac_iters: int = 64
-    behind_penalty: float = 1.0
+    behind_penalty: float = 0.0
     min_points: int = 30
-    max_points: int = 3000
+    max_points: int = 1000
 
     def __post_init__(self) -> None:
         if not (self.n_bands >= 1 and 0 < self.quantile <= 1 and self.inlier_px > 0 and self.min_points >= 3):
@@ -78,7 +81,7 @@ class GeodesicConfig:
     """
 
     sigma_color: float = 10.0
-    cutoff_px: float = 40.0
+    cutoff_px: float = 200.0
     scale: float = 0.5
     blur_px: float = 1.0
 
@@ -96,8 +99,8 @@ class FgsFillConfig:
         min_support: pixels whose filtered confidence is below this take the fallback (the planes).
     """
 
-    lam: float = 3000.0
-    sigma_color: float = 8.0
+    lam: float = 300.0
+    sigma_color: float = 2.0
     min_support: float = 0.02
 
     def __post_init__(self) -> None:
@@ -133,7 +136,8 @@ class CompletionConfig:
 
 # -- input checks --------------------------------------------------------------------------------------
 
-def _check_centre(centre: np.ndarray, confidence: np.ndarray | None, rig: TeleWideRig) -> tuple[np.ndarray, np.ndarray]:
+def _check_centre(centre: np.ndarray, confidence: np.ndarray | None,
+                  rig: TeleWideRig) -> tuple[np.ndarray, np.ndarray]:
     """The centre map as float32 and its confidence (1 where finite if not given), both (H, W)."""
     d = np.asarray(centre, np.float32)
     if d.shape != tuple(rig.wide_hw):
@@ -150,6 +154,25 @@ def _check_centre(centre: np.ndarray, confidence: np.ndarray | None, rig: TeleWi
 def _check_wide(wide: np.ndarray, rig: TeleWideRig) -> None:
     if wide.dtype != np.uint8 or wide.shape != tuple(rig.wide_hw) + (3,):
         raise InvalidInput(f"wide image must be uint8 {tuple(rig.wide_hw)}x3, got {wide.dtype} {wide.shape}")
+
+
+def _keep_centre(d: np.ndarray, c: np.ndarray, filled: np.ndarray,
+                 filled_conf: np.ndarray | float) -> tuple[np.ndarray, np.ndarray]:
+    """Valid centre pixels keep their value and confidence, the others take ``filled``; the confidence is 0
+    wherever the result is still NaN."""
+    valid = np.isfinite(d)
+    out = np.where(valid, d, filled).astype(np.float32)
+    conf = np.where(valid, c, np.where(np.isfinite(out), filled_conf, 0))
+    return out, conf.astype(np.float32)
+
+
+def _apply_fallback(val: np.ndarray, conf: np.ndarray, fallback: np.ndarray | None,
+                    fallback_confidence: float) -> tuple[np.ndarray, np.ndarray]:
+    """Where ``val`` is NaN, take ``fallback`` (if given) with ``fallback_confidence``."""
+    if fallback is None:
+        return val, conf
+    use = ~np.isfinite(val) & np.isfinite(fallback)
+    return np.where(use, fallback, val), np.where(use, fallback_confidence, conf)
 
 
 # -- row fill (the baseline) ---------------------------------------------------------------------------
@@ -203,7 +226,7 @@ def row_fill(centre: np.ndarray, rig: TeleWideRig, confidence: np.ndarray | None
     dist = dist[src_row] + np.abs(np.arange(h) - src_row)[:, None]
     filled = d[rows, cols]
     conf = c[rows, cols] * np.exp(-dist / decay_px)
-    return filled.astype(np.float32), np.where(valid, c, conf).astype(np.float32)
+    return _keep_centre(d, c, filled, conf)
 
 
 # -- background planes ---------------------------------------------------------------------------------
@@ -255,7 +278,8 @@ def fit_plane_robust(x: np.ndarray, y: np.ndarray, d: np.ndarray, inlier_px: flo
     return np.array([a, b, c0 - a * mx - b * my])
 
 
-def _band_planes(d: np.ndarray, valid: np.ndarray, rig: TeleWideRig, config: PlaneConfig) -> tuple[np.ndarray, np.ndarray]:
+def _band_planes(d: np.ndarray, valid: np.ndarray, rig: TeleWideRig,
+                 config: PlaneConfig) -> tuple[np.ndarray, np.ndarray]:
     """One plane per band of the tele FOV's rows; returns (planes (n, 3) with NaN rows for failed bands,
     band centre rows (n,))."""
     _, y0, _, y1 = rig.tele_rect
@@ -267,8 +291,11 @@ def _band_planes(d: np.ndarray, valid: np.ndarray, rig: TeleWideRig, config: Pla
         if len(vals) < config.min_points:
             continue
         # by rank, not by a threshold value: ties (e.g. a fronto-parallel object) must not pull in more
-        keep = np.argsort(vals, kind="stable")[: max(3, round(config.quantile * len(vals)))]
-        ys, xs, vals = ys[keep] + edges[k], xs[keep], vals[keep]
+        n_keep = max(3, round(config.quantile * len(vals)))
+        if n_keep < len(vals):  # sorted back to raster order so the subsample below stays spread out
+            keep = np.sort(np.argpartition(vals, n_keep - 1)[:n_keep])
+            ys, xs, vals = ys[keep], xs[keep], vals[keep]
+        ys = ys + edges[k]
         if len(vals) > config.max_points:  # even subsample: deterministic and spread over the band
             sel = np.linspace(0, len(vals) - 1, config.max_points).astype(int)
             ys, xs, vals = ys[sel], xs[sel], vals[sel]
@@ -331,31 +358,29 @@ def background_planes(centre: np.ndarray, rig: TeleWideRig, confidence: np.ndarr
 
 # -- geodesic fill -------------------------------------------------------------------------------------
 
-def _neighbour_pairs(h: int, w: int):
-    """Yield (a, b, step length) for the 4 forward offsets of the 8-neighbourhood of an (h, w) grid; a and
-    b are flat pixel indices of each neighbouring pair."""
-    idx = np.arange(h * w).reshape(h, w)
-    for dy, dx in ((0, 1), (1, 0), (1, 1), (1, -1)):
-        a = idx[: h - dy, max(0, -dx): w - max(0, dx)]
-        b = idx[dy:, max(0, dx): w - max(0, -dx)]
-        yield a.ravel(), b.ravel(), float(np.hypot(dy, dx))
+NEIGHBOURS = ((-1, -1), (-1, 0), (-1, 1), (0, -1), (0, 1), (1, -1), (1, 0), (1, 1))
 
 
 def _geodesic_graph(guide: np.ndarray, target: np.ndarray, sigma_color: float) -> sp.csr_matrix:
     """Directed 8-neighbour graph whose edges enter only ``target`` pixels (so the search never wanders
-    through the valid centre); an edge costs step length * (1 + colour difference / sigma_color)."""
+    through the valid centre); an edge costs step length * (1 + colour difference / sigma_color).
+
+    Built directly in CSR form: node p's row lists its neighbours in the fixed order of ``NEIGHBOURS``, so
+    no COO sort is needed (the graph build dominated the fill's time otherwise).
+    """
     h, w = target.shape
-    g = guide.reshape(-1, guide.shape[-1])
-    t = target.ravel()
-    src, dst, cost = [], [], []
-    for a, b, step in _neighbour_pairs(h, w):
-        c = step * (1.0 + np.linalg.norm(g[a] - g[b], axis=1) / sigma_color)
-        for p, q in ((a, b), (b, a)):
-            into = t[q]
-            src.append(p[into])
-            dst.append(q[into])
-            cost.append(c[into])
-    return sp.csr_matrix((np.concatenate(cost), (np.concatenate(src), np.concatenate(dst))), shape=(h * w, h * w))
+    idx = np.arange(h * w).reshape(h, w)
+    nbr = np.full((h, w, len(NEIGHBOURS)), -1, np.int64)
+    cost = np.zeros((h, w, len(NEIGHBOURS)), np.float32)
+    for k, (dy, dx) in enumerate(NEIGHBOURS):
+        src = (slice(max(0, -dy), h - max(0, dy)), slice(max(0, -dx), w - max(0, dx)))
+        dst = (slice(max(0, dy), h - max(0, -dy)), slice(max(0, dx), w - max(0, -dx)))
+        diff = np.sqrt(((guide[src] - guide[dst]) ** 2).sum(axis=-1))
+        nbr[src + (k,)] = np.where(target[dst], idx[dst], -1)
+        cost[src + (k,)] = float(np.hypot(dy, dx)) * (1.0 + diff / sigma_color)
+    keep = nbr >= 0
+    indptr = np.concatenate([[0], np.cumsum(keep.reshape(h * w, -1).sum(axis=1))])
+    return sp.csr_matrix((cost[keep], nbr[keep], indptr), shape=(h * w, h * w))
 
 
 def geodesic_nearest(wide: np.ndarray, centre: np.ndarray, confidence: np.ndarray,
@@ -392,8 +417,8 @@ def geodesic_nearest(wide: np.ndarray, centre: np.ndarray, confidence: np.ndarra
     return up[0], up[1], up[2]
 
 
-def geodesic_fill(wide: np.ndarray, centre: np.ndarray, rig: TeleWideRig, confidence: np.ndarray | None = None,
-                  config: GeodesicConfig = GeodesicConfig(), fallback: np.ndarray | None = None,
+def geodesic_fill(wide: np.ndarray, centre: np.ndarray, rig: TeleWideRig,
+                  confidence: np.ndarray | None = None, config: GeodesicConfig = GeodesicConfig(), fallback: np.ndarray | None = None,
                   decay_px: float = 50.0, fallback_confidence: float = 0.1) -> tuple[np.ndarray, np.ndarray]:
     """Fill pixels without a centre value with the geodesically nearest centre value.
 
@@ -410,18 +435,13 @@ def geodesic_fill(wide: np.ndarray, centre: np.ndarray, rig: TeleWideRig, confid
     """
     _check_wide(wide, rig)
     d, c = _check_centre(centre, confidence, rig)
-    valid = np.isfinite(d)
-    if not valid.any():
-        out = np.full(d.shape, np.nan, np.float32) if fallback is None else np.asarray(fallback, np.float32)
-        return out, np.where(np.isfinite(out), fallback_confidence, 0).astype(np.float32)
-    val, conf, dist = geodesic_nearest(wide, d, c, config)
-    conf = conf * np.exp(-dist / decay_px)
-    if fallback is not None:
-        use_fb = ~np.isfinite(val) & np.isfinite(fallback)
-        val = np.where(use_fb, fallback, val)
-        conf = np.where(use_fb, fallback_confidence, conf)
-    out = np.where(valid, d, val).astype(np.float32)
-    return out, np.where(valid, c, np.where(np.isfinite(out), conf, 0)).astype(np.float32)
+    if np.isfinite(d).any():
+        val, conf, dist = geodesic_nearest(wide, d, c, config)
+        conf = conf * np.exp(-dist / decay_px)
+    else:  # no seeds: nothing to search from
+        val, conf = np.full(d.shape, np.nan, np.float32), np.zeros(d.shape, np.float32)
+    val, conf = _apply_fallback(val, conf, fallback, fallback_confidence)
+    return _keep_centre(d, c, val, conf)
 
 
 # -- FGS fill ------------------------------------------------------------------------------------------
@@ -436,18 +456,10 @@ def fgs_fill(wide: np.ndarray, centre: np.ndarray, rig: TeleWideRig, confidence:
     """
     _check_wide(wide, rig)
     d, c = _check_centre(centre, confidence, rig)
-    valid = np.isfinite(d)
-    support = cv2.ximgproc.fastGlobalSmootherFilter(np.ascontiguousarray(wide), c, config.lam, config.sigma_color)
-    val = fgs_normalised(wide, d, c, config.lam, config.sigma_color)
-    weak = ~(support >= config.min_support) | ~np.isfinite(val)
-    conf = np.clip(support, 0, 1)
-    if fallback is not None:
-        val = np.where(weak, fallback, val)
-        conf = np.where(weak, fallback_confidence, conf)
-    else:
-        val = np.where(weak, np.nan, val)
-    out = np.where(valid, d, val).astype(np.float32)
-    return out, np.where(valid, c, np.where(np.isfinite(out), conf, 0)).astype(np.float32)
+    val, support = fgs_normalised(wide, d, c, config.lam, config.sigma_color)
+    val = np.where(support >= config.min_support, val, np.nan)
+    val, conf = _apply_fallback(val, np.clip(support, 0, 1), fallback, fallback_confidence)
+    return _keep_centre(d, c, val, conf)
 
 
 # -- the combination -----------------------------------------------------------------------------------
@@ -475,9 +487,8 @@ def complete_surround(wide: np.ndarray, centre: np.ndarray, confidence: np.ndarr
     if not np.isfinite(planes).all():  # too few centre points for planes: the row fill always works
         planes, _ = row_fill(d, rig, c, config.decay_px)
     if config.method == "planes":
-        valid = np.isfinite(d)
-        out = np.where(valid, d, planes).astype(np.float32)
-        return out, np.where(valid, c, np.where(np.isfinite(out), config.plane_confidence, 0)).astype(np.float32)
+        return _keep_centre(d, c, planes, config.plane_confidence)
     if config.method == "geodesic":
-        return geodesic_fill(wide, d, rig, c, config.geodesic, planes, config.decay_px, config.plane_confidence)
+        return geodesic_fill(wide, d, rig, c, config.geodesic, planes, config.decay_px,
+                             config.plane_confidence)
     return fgs_fill(wide, d, rig, c, config.fgs, planes, config.plane_confidence)

@@ -29,13 +29,13 @@ from app.geometry import TeleWideRig
 # working sizes per synthetic family (others use the generator's default)
 FAMILY_HW = {"street": (240, 720), "indoor": (270, 480)}
 
-SGBM_GRID = {"block_size": (5, 7, 9), "p2_per_px": (64, 96, 160), "uniqueness_ratio": (5, 10, 15)}
+SGBM_GRID = {"block_size": (7, 9, 11), "p2_per_px": (96, 160, 256), "uniqueness_ratio": (5, 10, 15)}
 SGBM_GRID_2 = {"photometric": ("meanstd", "hist"), "pad": (True, False), "speckle_window": (0, 100),
                "lr_max_diff_px": (1.0, 2.0)}
-PLANE_GRID = {"n_bands": (2, 4, 6), "quantile": (0.35, 0.5, 0.7, 1.0), "vertical": ("plane", "constant"),
+PLANE_GRID = {"n_bands": (4, 6, 8), "quantile": (0.5, 0.7, 1.0), "vertical": ("plane", "constant"),
               "behind_penalty": (0.0, 1.0)}
-GEODESIC_GRID = {"sigma_color": (10.0, 20.0, 40.0), "cutoff_px": (25.0, 50.0, 100.0, 200.0, 400.0)}
-FGS_GRID = {"lam": (300.0, 1000.0, 3000.0, 10000.0), "sigma_color": (2.0, 4.0, 8.0)}
+GEODESIC_GRID = {"sigma_color": (5.0, 10.0, 20.0), "cutoff_px": (100.0, 200.0, 400.0)}
+FGS_GRID = {"lam": (100.0, 300.0, 1000.0), "sigma_color": (1.0, 2.0, 4.0)}
 
 # Middlebury 2014 Motorcycle's calib.txt gives ndisp=270 at 2964 px width; skimage's copy is 741 wide
 MOTORCYCLE_MAX_DISP_PX = 270 * 741 / 2964
@@ -172,8 +172,18 @@ def tune(n: int) -> tuple[SgbmConfig, CompletionConfig]:
     return sgbm, completion
 
 
+MEASURED = (("SGBM + row fill", "row"), ("SGBM + prop (planes + geodesic)", "geodesic"),
+            ("SGBM + fgs_fill", "fgs"), ("SGBM + planes alone", "planes"))
+METRIC_KEYS = ("d1_all", "d1_cen", "d1_sur", "epe_all", "epe_cen", "epe_sur")
+
+
+def _family(pair: Pair) -> str:
+    return pair.name.split("-")[0]
+
+
 def measure_table(pairs: list[Pair], sgbm: SgbmConfig, label: str) -> None:
-    """Print D1/EPE of SGBM alone and SGBM + row / prop / fgs completion on ``pairs``."""
+    """Print D1/EPE of SGBM alone and SGBM + each completion on ``pairs``, then D1-all per family when
+    the pairs come from several."""
     cents = centres(pairs, sgbm)
     print(f"\n### {label} (data sha256 {fingerprint(pairs)})\n")
     print("| method | D1-all | D1-cen | D1-sur | EPE-all | EPE-cen | EPE-sur |\n|---|---|---|---|---|---|---|")
@@ -181,12 +191,21 @@ def measure_table(pairs: list[Pair], sgbm: SgbmConfig, label: str) -> None:
     for p, (d, _) in zip(pairs, cents):
         sgbm_only.add(d, p.disparity, p.rig)
     rows = [("SGBM alone (holes and surround count as wrong)", sgbm_only.result())]
-    for name, method in (("SGBM + row fill", "row"), ("SGBM + prop (planes + geodesic)", "geodesic"),
-                         ("SGBM + fgs_fill", "fgs"), ("SGBM + planes alone", "planes")):
-        rows.append((name, score(pairs, cents, CompletionConfig(method=method))))
+    rows += [(name, score(pairs, cents, CompletionConfig(method=method))) for name, method in MEASURED]
     for name, r in rows:
-        print(f"| {name} | " + " | ".join(f"{r[k]:.2f}" for k in
-                                         ("d1_all", "d1_cen", "d1_sur", "epe_all", "epe_cen", "epe_sur")) + " |")
+        print(f"| {name} | " + " | ".join(f"{r[k]:.2f}" for k in METRIC_KEYS) + " |")
+    families = sorted({_family(p) for p in pairs})
+    if len(families) < 2:
+        return
+    print("\nD1-all / D1-sur per family:\n")
+    print("| method | " + " | ".join(families) + " |\n|---|" + "---|" * len(families))
+    for name, method in MEASURED:
+        cells = []
+        for fam in families:
+            sel = [i for i, p in enumerate(pairs) if _family(p) == fam]
+            r = score([pairs[i] for i in sel], [cents[i] for i in sel], CompletionConfig(method=method))
+            cells.append(f"{r['d1_all']:.1f} / {r['d1_sur']:.1f}")
+        print(f"| {name} | " + " | ".join(cells) + " |")
 
 
 def time_completion(hw: tuple[int, int] = (375, 1242), repeats: int = 5) -> None:
@@ -195,14 +214,15 @@ def time_completion(hw: tuple[int, int] = (375, 1242), repeats: int = 5) -> None
 
     s = make_sample(split_seeds("test", 1)[0], "street", hw=hw)
     d, c = classical_stereo(s.wide, s.tele, s.rig)
-    print(f"\n### completion time at {hw[0]}x{hw[1]} (median of {repeats})\n")
+    print(f"\n### completion time at {hw[0]}x{hw[1]} (median of {repeats}; wall and process CPU time)\n")
     for method in ("row", "planes", "geodesic", "fgs"):
-        ts = []
+        wall, cpu = [], []
         for _ in range(repeats):
-            t = time.perf_counter()
+            t, p = time.perf_counter(), time.process_time()
             complete_surround(s.wide, d, c, s.rig, CompletionConfig(method=method))
-            ts.append(time.perf_counter() - t)
-        print(f"- {method}: {np.median(ts) * 1000:.0f} ms")
+            wall.append(time.perf_counter() - t)
+            cpu.append(time.process_time() - p)
+        print(f"- {method}: {np.median(wall) * 1000:.0f} ms wall, {np.median(cpu) * 1000:.0f} ms CPU")
 
 
 def measure(n: int) -> None:

@@ -38,11 +38,15 @@ class Preprocessing:
         and disparities are scaled back by the inverse factor; 0 runs at the input size.
     maxdisp: the network's maximum disparity at the working size, in working pixels.
     input_multiple: H and W are padded to a multiple of this.
+    prior_completion: for a network with a prior channel, the classical completion settings
+        (``app.fusion.surround.CompletionConfig`` as a dict) its prior was computed with in training, so
+        the pipeline feeds it the same prior even after the service's own ``prop`` settings change.
     """
 
     work_width: int = 640
     maxdisp: int = 96
     input_multiple: int = 32
+    prior_completion: dict[str, Any] | None = None
 
 
 @dataclass(frozen=True)

@@ -14,6 +14,7 @@ from functools import cached_property
 
 import numpy as np
 
+from app.dataclass_io import config_from_dict
 from app.errors import InvalidInput, ModelUnavailable
 from app.fusion.classical_stereo import SgbmConfig, classical_stereo
 from app.fusion.decision import decision_select
@@ -132,6 +133,7 @@ class _Run:
         self.learned = StereoSource(request.stereo) == StereoSource.learned
         self.timings_ms: dict[str, float] = {}
         self.models_used: list[str] = []
+        self._other_completions: dict[str, MapEstimate] = {}
 
     def _timed(self, name: str, fn):
         t0 = time.perf_counter()
@@ -181,25 +183,37 @@ class _Run:
             self.req.wide, self.centre.disparity, self.centre.confidence, self.rig, self.p.surround))
         return MapEstimate(disp, conf)
 
+    def completion_for(self, pred) -> MapEstimate:
+        """The classical completion with the settings a model was trained with (its manifest's
+        ``prior_completion``), or the pipeline's own when it records none."""
+        stored = pred.manifest.preprocessing.prior_completion
+        return self.completion_with(config_from_dict(CompletionConfig, stored) if stored else self.p.surround)
+
+    def completion_with(self, config: CompletionConfig) -> MapEstimate:
+        """The classical completion with other settings than the pipeline's (memoised per settings)."""
+        if config == self.p.surround:
+            return self.completion
+        key = repr(config)
+        if key not in self._other_completions:
+            disp, conf = self._timed("completion", lambda: complete_surround(
+                self.req.wide, self.centre.disparity, self.centre.confidence, self.rig, config))
+            self._other_completions[key] = MapEstimate(disp, conf)
+        return self._other_completions[key]
+
     @cached_property
     def rgbd(self) -> MapEstimate:
         pred = self._model(RGBD_SIDENET)
         sparse, valid = sample_sparse(self.centre.disparity, self.rig)
-        cfg = pred.manifest.config
-        prior = self.completion.disparity if cfg.get("prior_channel") else None
+        prior = self.completion_for(pred).disparity if pred.manifest.config.get("prior_channel") else None
         return self._timed(RGBD_SIDENET, lambda: pred.side_net(self.req.wide, sparse, valid, prior))
 
     @cached_property
-    def dense_stereo(self) -> MapEstimate:
-        """A stereo map with values everywhere, as SHG-Fusion expects: the learned stereo branch, or the
-        classical completion of SGBM when the source is classical."""
-        return self.stereo if self.learned else self.completion
-
-    @cached_property
     def shg(self) -> MapEstimate:
+        """SHG-Fusion of rgbd with a stereo map that has values everywhere: the learned stereo branch, or
+        the classical completion of SGBM when the source is classical."""
         pred = self._model(SHG_FUSION)
-        return self._timed(SHG_FUSION, lambda: pred.fuse(self.rgbd.disparity, self.dense_stereo.disparity,
-                                                         self.req.wide))
+        dense = self.stereo if self.learned else self.completion_for(pred)
+        return self._timed(SHG_FUSION, lambda: pred.fuse(self.rgbd.disparity, dense.disparity, self.req.wide))
 
     # -- modes ------------------------------------------------------------------------------------
     def mode_output(self, mode: str) -> MapEstimate:

@@ -1,18 +1,19 @@
-"""The inference service: validates a request cheaply in the web process, hands it to the worker pool
-as one job, and returns the job's result with its timings. It knows nothing of HTTP; it raises domain
+"""The inference service: validates a request cheaply in the web process, hands it to the job runner
+(the worker pool on one machine, a Ray Serve deployment on a cluster) as one job, and returns the job's
+result with its timings. It knows nothing of HTTP; it raises domain
 errors, which :mod:`app.api.problems` maps to statuses.
 
 What is checked here, before any pixel is decoded: the mode and stereo source against the loaded
 models, the option combinations, the images' declared kind and size (so a decompression bomb never
 reaches a decoder), the rig geometry from those sizes, the focus point and the renderer's numbers.
-The worker then decodes, runs and encodes (:func:`app.inference.jobs.execute`).
+The worker or replica then decodes, runs and encodes (:func:`app.inference.jobs.execute`).
 """
 
 from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from typing import Any
+from typing import Any, Protocol
 
 from app.errors import InvalidInput, ModelUnavailable
 from app.geometry import TeleWideRig
@@ -20,7 +21,7 @@ from app.imaging import ImageInfo, probe_disparity, probe_image
 from app.inference.jobs import MAP_OUTPUTS, SUMMARY_FORMAT, BokehJob, DisparityJob, JobResult, Rig
 from app.inference.modes import FUSION_MODES, StereoSource
 from app.inference.registry import ModelCard, ModelRegistry
-from app.inference.worker_pool import PoolStatus, WorkerPool
+from app.inference.worker_pool import PoolOutcome, PoolStatus
 from app.settings import Settings
 
 MAP_FORMATS = ("png16", "npy", "pfm", "color")
@@ -108,15 +109,30 @@ def _positive(name: str, v: float | None) -> float | None:
     return v
 
 
-class InferenceService:
-    """One per app: the registry (for model cards and availability), the pool, the default mode."""
+class JobRunner(Protocol):
+    """How a job reaches a model; the service needs nothing else of its host.
 
-    def __init__(self, settings: Settings, registry: ModelRegistry, pool: WorkerPool) -> None:
+    ``run`` raises :class:`~app.errors.Overloaded` when no more jobs may wait, :class:`~app.errors.JobTimeout`
+    past ``timeout_s`` (a job still waiting is then never run), :class:`~app.errors.WorkerCrashed` when
+    the process running it died, or the job's own domain error unchanged. ``status`` is cheap and never
+    blocks: /readyz and /metrics read it. Implementations: :class:`app.inference.worker_pool.WorkerPool`
+    and :class:`app.deploy.ray_serve.RayJobRunner`.
+    """
+
+    async def run(self, job: Any, timeout_s: float, request_id: str = "") -> PoolOutcome: ...
+
+    def status(self) -> PoolStatus: ...
+
+
+class InferenceService:
+    """One per app: the registry (for model cards and availability), the job runner, the default mode."""
+
+    def __init__(self, settings: Settings, registry: ModelRegistry, runner: JobRunner) -> None:
         from app.inference.pipeline import Pipeline
 
         self.settings = settings
         self.registry = registry
-        self.pool = pool
+        self.runner = runner
         # Used only to answer availability questions here; the workers hold their own pipelines.
         self._pipeline = Pipeline(registry)
         self._default_mode = settings.default_mode
@@ -165,8 +181,13 @@ class InferenceService:
     def models(self) -> list[ModelCard]:
         return self.registry.cards()
 
+    @property
+    def pool(self) -> JobRunner:
+        """The runner under its single-machine name (the worker pool there)."""
+        return self.runner
+
     def pool_status(self) -> PoolStatus:
-        return self.pool.status()
+        return self.runner.status()
 
     # -- requests ----------------------------------------------------------------------------------
     def _probe(self, data: bytes, what: str) -> ImageInfo:
@@ -178,7 +199,7 @@ class InferenceService:
         return Rig(float(zoom), rect)
 
     async def _run(self, job: Any, request_id: str) -> tuple[JobResult, float, float]:
-        outcome = await self.pool.run(job, self.settings.request_timeout_s, request_id)
+        outcome = await self.runner.run(job, self.settings.request_timeout_s, request_id)
         return outcome.result, outcome.queue_ms, outcome.run_ms
 
     async def disparity(self, req: DisparityRequest) -> ServiceResult:

@@ -10,6 +10,7 @@ bit for bit and extended without touching what exists.
 
 from __future__ import annotations
 
+import json
 import os
 from concurrent.futures import ProcessPoolExecutor
 from pathlib import Path
@@ -17,9 +18,38 @@ from pathlib import Path
 import numpy as np
 from tqdm import tqdm
 
-from app.fusion.classical_stereo import classical_stereo
-from app.fusion.surround import complete_surround
+from app.dataclass_io import config_to_dict
+from app.fusion.classical_stereo import SgbmConfig, classical_stereo
+from app.fusion.surround import CompletionConfig, complete_surround
 from app.geometry import tele_to_wide_frame
+
+
+CONFIG_FILE = "config.json"
+
+
+def classical_config() -> dict:
+    """The SGBM and completion settings the prepared products are computed with (today's defaults)."""
+    return {"sgbm": config_to_dict(SgbmConfig()), "completion": config_to_dict(CompletionConfig())}
+
+
+def check_cache_config(cache_dir: Path, writing: bool = False) -> dict:
+    """The classical settings a cache was prepared with (recorded in its config.json when it is created).
+
+    Reading an existing cache always works and returns what it was made with. Writing new samples into a
+    cache made with other settings than today's defaults is refused, because its prior channel would then
+    mean two different things.
+    """
+    path = Path(cache_dir) / CONFIG_FILE
+    current = classical_config()
+    if path.exists():
+        stored = json.loads(path.read_text())
+        if writing and stored != current:
+            raise ValueError(f"{cache_dir} was prepared with other SGBM/completion settings than today's "
+                             f"defaults ({path}); prepare the missing samples in a new cache folder")
+        return stored
+    Path(cache_dir).mkdir(parents=True, exist_ok=True)
+    path.write_text(json.dumps(current, indent=2) + "\n")
+    return current
 
 
 def sample_path(cache_dir: Path, split: str, index: int) -> Path:
@@ -30,8 +60,8 @@ def prepare_one(seed: int, family: str, hw: tuple[int, int], zoom: float) -> dic
     from app.synth import make_sample
 
     s = make_sample(seed, family, hw=hw, zoom=zoom)
-    sgbm, sgbm_conf = classical_stereo(s.wide, s.tele, s.rig)
-    completion, completion_conf = complete_surround(s.wide, sgbm, sgbm_conf, s.rig)
+    sgbm, sgbm_conf = classical_stereo(s.wide, s.tele, s.rig, SgbmConfig())
+    completion, completion_conf = complete_surround(s.wide, sgbm, sgbm_conf, s.rig, CompletionConfig())
     return {
         "wide": s.wide, "tele": s.tele, "tele_w": tele_to_wide_frame(s.tele, s.rig),
         "disparity": s.disparity.astype(np.float32), "occlusion": s.occlusion,
@@ -64,6 +94,7 @@ def prepare_split(cache_dir: Path, split: str, n: int, families: tuple[str, ...]
     jobs = [(sample_path(cache_dir, split, i), seed, families[seed % len(families)], tuple(hw), zoom)
             for i, seed in enumerate(seeds)]
     todo = [j for j in jobs if not j[0].exists()]
+    check_cache_config(cache_dir, writing=bool(todo))
     bar = tqdm(total=len(jobs), initial=len(jobs) - len(todo), desc=f"prepare {split}", unit="sample")
     if workers <= 1:
         for job in todo:

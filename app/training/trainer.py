@@ -26,7 +26,7 @@ from app.inference.registry import latest_versions
 from app.nets.registry import build_network, network_config
 from app.training import losses
 from app.training.config import TrainConfig
-from app.training.prepared import load_prepared, prepare_split, sample_path
+from app.training.prepared import check_cache_config, load_prepared, prepare_split, sample_path
 from app.training.tasks import TASKS, StepOutput
 
 
@@ -132,6 +132,12 @@ def validate(task, data: PreparedDataset, device: torch.device, seed: int) -> di
             "val_d1_completion": wrong_prior / max(1, total)}
 
 
+def _reads_completion(cfg: TrainConfig, net_cfg: dict) -> bool:
+    """Whether the network is fed the classical completion (its prior channel, or SHG-Fusion's stereo
+    input with the classical source), so its manifest must record the completion settings."""
+    return bool(net_cfg.get("prior_channel")) or (cfg.architecture == "shg-fusion" and cfg.stereo_source == "classical")
+
+
 def _load_upstream(cfg: TrainConfig, device: torch.device) -> dict[str, torch.nn.Module]:
     out = {}
     versions = latest_versions(Path(cfg.store))
@@ -188,7 +194,8 @@ def train(cfg: TrainConfig, resume: bool = False, max_minutes: float | None = No
 
     def export(metrics: dict[str, float]) -> None:
         save_model(Path(cfg.store), cfg.name, cfg.version, net, cfg.architecture, cfg.profile, net_cfg,
-                   Preprocessing(cfg.work_width, maxdisp, multiple),
+                   Preprocessing(cfg.work_width, maxdisp, multiple, prior_completion=(
+                       check_cache_config(Path(d.cache_dir))["completion"] if _reads_completion(cfg, net_cfg) else None)),
                    training={"data": f"synthetic tele-wide scenes, families {list(d.families)}, {d.hw[0]}x{d.hw[1]}, "
                                      f"zoom {d.zoom}; train split samples 0..{d.n_train - 1}, val 0..{d.n_val - 1} "
                                      "(app.synth.split_seeds)",

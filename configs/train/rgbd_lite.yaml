@@ -2,6 +2,8 @@
 # Inputs: wide RGB + 20 % sparse ground-truth samples in the tele FOV (+ validity) + the classical
 # completion of SGBM's centre as a prior channel; it predicts a residual over that prior.
 # Resume exactly after an interruption:  python -m app train --config configs/train/rgbd_lite.yaml --resume
+# (The first run was started with steps: 6000 and shortened to 3200 at step 2250, on resume, to fit the
+# session: the cosine schedule then continued from its value at 2250/3200.)
 name: rgbd-shg-sidenet
 architecture: rgbd-shg-sidenet
 profile: lite
@@ -10,7 +12,7 @@ version: 0.1.0
 run_dir: runs/rgbd_lite
 store: model_store
 seed: 0
-steps: 6000
+steps: 3200
 batch_size: 4
 lr: 0.001
 warmup_steps: 100

@@ -42,8 +42,8 @@ def test_contract_content():
 def test_check_fails_on_a_stale_file(tmp_path):
     stale = tmp_path / "openapi.yaml"
     stale.write_text("openapi: 3.1.0\npaths: {}\n")
-    assert main(["--check", "--out", str(stale)]) == 1
-    assert main(["--out", str(stale)]) == 0 and main(["--check", "--out", str(stale)]) == 0
+    assert export(stale, check=True) == 1
+    assert export(stale) == 0 and export(stale, check=True) == 0
 
 
 @pytest.mark.parametrize("kwargs,needle", [

@@ -31,7 +31,8 @@ def texture(rng: np.random.Generator, hw: tuple[int, int], tint: tuple[float, fl
     acc = np.zeros((h, w), np.float32)
     for cell in (3, 9, 27):
         small = rng.random((h // cell + 2, w // cell + 2)).astype(np.float32)
-        acc += cv2.resize(small, (w + 2 * cell, h + 2 * cell), interpolation=cv2.INTER_CUBIC)[cell:cell + h, cell:cell + w]
+        big = cv2.resize(small, (w + 2 * cell, h + 2 * cell), interpolation=cv2.INTER_CUBIC)
+        acc += big[cell:cell + h, cell:cell + w]  # cropped: cubic resize rings at the borders
     acc = (acc - acc.min()) / (acc.max() - acc.min() + 1e-6)
     return np.clip(acc[..., None] * np.array(tint, np.float32)[None, None, :] * 255, 0, 255)
 

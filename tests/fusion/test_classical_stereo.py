@@ -39,6 +39,18 @@ def test_recovers_rendered_disparity_in_the_tele_fov(box_scene, photometric):
     assert conf[np.isfinite(disp)].min() > 0
 
 
+def test_wls_option_keeps_correct_values(box_scene):
+    """WLS (off by default) leaves more pixels invalid (its confidence is 0 near the borders), but the
+    values it keeps must be right."""
+    s = box_scene
+    disp, conf = classical_stereo(s.wide, s.tele, s.rig, SgbmConfig(max_disparity_wide_px=24.0, use_wls=True))
+    kept = s.rig.tele_mask() & s.visible & np.isfinite(disp)
+    assert kept.sum() > 0.6 * (s.rig.tele_mask() & s.visible).sum()
+    r = evaluate_map(disp, s.disparity, s.rig, valid=kept)
+    assert r["d1_cen"] < 5.0, r
+    assert np.all(conf[np.isnan(disp)] == 0) and np.all((conf >= 0) & (conf <= 1))
+
+
 def test_wrong_image_size_is_refused(box_scene):
     with pytest.raises(InvalidInput):
         classical_stereo(box_scene.wide, box_scene.tele[:-2], box_scene.rig)

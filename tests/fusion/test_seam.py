@@ -20,7 +20,7 @@ def test_only_the_strip_changes_and_the_step_softens():
     strip = rig.seam_mask(cfg.width_px)
     np.testing.assert_array_equal(out[~strip], merged[~strip])
     assert np.abs(out[strip] - merged[strip]).max() > 1.0
-    x0, y0, x1, y1 = rig.tele_rect
+    x0, y0, _, y1 = rig.tele_rect
     row = (y0 + y1) // 2
     step_before = merged[row, x0] - merged[row, x0 - 1]
     step_after = out[row, x0] - out[row, x0 - 1]

@@ -8,8 +8,16 @@ import pytest
 from app.errors import InvalidInput
 from app.evaluation import evaluate_map
 from app.fusion.classical_stereo import SgbmConfig, classical_stereo
-from app.fusion.surround import (METHODS, CompletionConfig, PlaneConfig, background_planes, complete_surround,
-                                 fit_plane_robust, geodesic_fill, row_fill)
+from app.fusion.surround import (
+    METHODS,
+    CompletionConfig,
+    PlaneConfig,
+    background_planes,
+    complete_surround,
+    fit_plane_robust,
+    geodesic_fill,
+    row_fill,
+)
 from app.geometry import TeleWideRig
 
 
@@ -70,6 +78,16 @@ def test_planes_recover_the_ground_behind_a_box(ground_scene):
     assert err[s.rig.surround_mask()].max() < 0.5
 
 
+def test_farthest_fraction_finds_the_background_behind_a_dominant_box(box_scene):
+    """The box covers ~80 % of the middle bands' valid pixels; the farthest 35 % with the behind penalty
+    still give the background (6 px everywhere in the surround)."""
+    s = box_scene
+    centre = np.where(s.rig.tele_mask(), s.disparity, np.nan)
+    cfg = PlaneConfig(n_bands=4, quantile=0.35, behind_penalty=1.0)
+    planes = background_planes(centre, s.rig, config=cfg)
+    assert np.abs(planes[s.rig.surround_mask()] - 6.0).max() < 0.1
+
+
 def test_robust_plane_ignores_outliers_and_the_object_in_front():
     rng = np.random.default_rng(0)
     x, y = rng.uniform(0, 100, 400), rng.uniform(0, 50, 400)
@@ -86,7 +104,7 @@ def test_geodesic_fill_follows_colour_not_columns():
     geodesic fill follows the colour."""
     H, W = 64, 96
     rig = TeleWideRig.centred((H, W), 2.0)
-    x0, y0, x1, y1 = rig.tele_rect
+    x0, y0, _, _ = rig.tele_rect
     cols, rows = np.meshgrid(np.arange(W), np.arange(H))
     boundary = W // 2 - np.maximum(y0 - rows, 0)  # vertical in the FOV, leaning left above it
     left_region = cols < boundary

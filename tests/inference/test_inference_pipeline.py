@@ -95,3 +95,36 @@ def test_unknown_mode_is_invalid_input(pipeline, request_of):
 
 def test_warmup_runs(pipeline):
     pipeline.warmup()
+
+
+def test_a_prior_channel_gets_the_completion_settings_it_was_trained_with(tiny_store, tmp_path, request_of,
+                                                                        monkeypatch):
+    """A model records the completion settings of its training prior; the pipeline feeds it exactly those,
+    even when the service's own `prop` settings differ."""
+    import json
+    import shutil
+    from dataclasses import replace
+
+    import app.inference.pipeline as pl
+    from app.dataclass_io import config_to_dict
+    from app.fusion.surround import CompletionConfig
+    from app.inference.registry import latest_versions
+
+    store = tmp_path / "store"
+    shutil.copytree(tiny_store, store)
+    vdir = latest_versions(store)["rgbd-shg-sidenet"]
+    m = json.loads((vdir / "manifest.json").read_text())
+    assert m["config"]["prior_channel"], "the tiny RGBD profile should read a prior"
+    trained_with = replace(CompletionConfig(), method="row")
+    m["preprocessing"]["prior_completion"] = config_to_dict(trained_with)
+    (vdir / "manifest.json").write_text(json.dumps(m))
+
+    seen = []
+    original = pl.complete_surround
+    monkeypatch.setattr(pl, "complete_surround", lambda *a: seen.append(a[-1]) or original(*a))
+    pipe = Pipeline(ModelRegistry.load(store))
+    pipe.run(request_of("rgbd", "classical"))
+    assert seen == [trained_with]
+    seen.clear()
+    pipe.run(request_of("prop", "classical"))
+    assert seen == [CompletionConfig()]

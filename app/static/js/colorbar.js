@@ -31,9 +31,10 @@ function linearTicks(vmin, vmax, widthPx) {
 /** Ticks in metres on a disparity bar: depth z sits where the disparity is f * B / z. */
 function depthTicks(vmin, vmax, fb, widthPx) {
   const zNear = fb / vmax;
-  const zFar = vmin > 0 ? fb / vmin : Infinity;
+  // Far depths crowd the bar's low end (d -> 0 is z -> infinity); ticks stop at 30x the nearest depth.
+  const zFar = Math.min(vmin > 0 ? fb / vmin : Infinity, 30 * zNear);
   const candidates = [];
-  const lo = Math.floor(Math.log10(zNear)), hi = Math.ceil(Math.log10(Math.min(zFar, zNear * 1e4)));
+  const lo = Math.floor(Math.log10(zNear)), hi = Math.ceil(Math.log10(zFar));
   for (let k = lo; k <= hi; k++) {
     for (const m of [1, 1.5, 2, 3, 4, 5, 7]) candidates.push(m * 10 ** k);
   }
@@ -88,7 +89,7 @@ export function drawColorbar(canvas, lut, vmin, vmax, { kind = "px", fb = null, 
   }
   ctx.textAlign = "left";
   ctx.fillStyle = muted;
-  const unit = { px: "disparity, wide px (near = bright)", m: "depth, m (placed at f·B / d)", conf: "confidence" }[kind];
+  const unit = { px: "disparity, wide px (near = bright)", m: "depth, m (near = bright; ticks at d = f·B / z)", conf: "confidence" }[kind];
   ctx.fillText(unit, x0, 1);
   ctx.textAlign = "right";
   ctx.fillText(kind === "conf" ? "0 – 1" : "1st–99th percentile; clipped outside", x0 + w, 1);

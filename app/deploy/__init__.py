@@ -1,0 +1,1 @@
+"""Other hosts for the same application: :mod:`app.deploy.ray_serve` (Ray Serve, KubeRay)."""

@@ -1,0 +1,368 @@
+"""The same application on Ray Serve: replicas that autoscale across a Ray cluster (and KubeRay on
+Kubernetes), with no scheduler, load balancer or cluster manager of our own.
+
+    python -m app serve --engine ray [--serve-config docker/ray/serve.yaml]  # local Ray if none runs
+    serve run docker/ray/serve.yaml                                         # Serve's own CLI, same file
+    kubectl apply -f docker/ray/rayservice.yaml                             # KubeRay (RayService)
+
+Two deployments, one application (``import_path: app.deploy.ray_serve:build_app``):
+
+* ``TeleWideIngress`` wraps, with ``@serve.ingress``, the app that :func:`app.main.create_app` builds:
+  every route, schema, validation step and problem+json error is the single-machine code. Only its job
+  runner differs: :class:`RayJobRunner` sends each job through a ``DeploymentHandle`` to
+* ``TeleWideModel``, which loads the model store once per replica (:func:`app.inference.jobs.setup`)
+  and runs :func:`app.inference.jobs.execute` per job, one at a time with ``max_ongoing_requests: 1``.
+
+How the single-machine behaviour maps onto Serve:
+
+* Backpressure: a replica takes ``max_ongoing_requests`` jobs; past that the handle in the ingress
+  queues up to ``max_queued_requests`` and then raises ``BackPressureError``, which becomes
+  :class:`~app.errors.Overloaded`, i.e. 503 + Retry-After as from the worker pool. The queue is per
+  handle, so with N ingress replicas up to N x ``max_queued_requests`` jobs wait.
+* Timeouts: a job carries a wall-clock deadline (``time.time()``: replicas may run on other hosts, whose
+  monotonic clocks mean nothing here); past ``request_timeout_s`` the ingress cancels the call (a job
+  still queued is then never run) and answers 504, and a replica skips a job that reaches it late.
+* Crashes: a replica that dies fails the job it ran with :class:`~app.errors.WorkerCrashed` (500);
+  Serve's health checks notice the death and start a replacement.
+* Domain errors raised in a replica arrive as the same class (unwrapped from ``RayTaskError``), so a
+  422 from the engine stays a 422 with the same detail.
+* /readyz: ready while at least one model replica is RUNNING (one ingress serves many replicas; a
+  replica being replaced or added must not take it out of a load balancer). ``workers`` lists the model
+  replicas from ``serve.status()``; ``pid`` is null and ``restarts`` 0, since Serve replaces replicas
+  itself and its public status does not count them (see ``serve status``). ``busy`` counts the jobs
+  this ingress replica has in flight (running or in Serve's queue: the handle does not say which), and
+  ``queue_depth`` is 0 with capacity -1 because the queue is Serve's, reported by Serve's own metrics
+  (``ray_serve_deployment_queued_queries``).
+"""
+
+from __future__ import annotations
+
+import asyncio
+import logging
+import math
+import os
+import signal
+import threading
+import time
+from collections.abc import AsyncIterator
+from contextlib import asynccontextmanager, suppress
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import yaml
+from pydantic import BaseModel, ConfigDict, Field
+from ray import serve
+from ray.exceptions import RayActorError, RayTaskError
+from ray.serve.exceptions import (
+    BackPressureError,
+    DeploymentUnavailableError,
+    ReplicaUnavailableError,
+    RequestCancelledError,
+)
+from ray.serve.handle import DeploymentHandle
+
+from app.errors import JobTimeout, Overloaded, RigError, TeleWideError, WorkerCrashed
+from app.inference import jobs
+from app.inference.worker_pool import PoolOutcome, PoolStatus, WorkerError, WorkerStatus
+from app.services import jsonlog
+from app.settings import Settings
+
+log = logging.getLogger(__name__)
+
+INGRESS_DEPLOYMENT = "TeleWideIngress"
+MODEL_DEPLOYMENT = "TeleWideModel"
+#: docker/ray/serve.yaml in a checkout (and in the image, which copies the repository).
+DEFAULT_CONFIG = Path(__file__).resolve().parents[2] / "docker" / "ray" / "serve.yaml"
+
+# Serve's replica states -> the worker states of /readyz.
+_REPLICA_STATES = {"RUNNING": "ready", "STARTING": "starting", "UPDATING": "starting", "RECOVERING": "starting",
+                   "PENDING_MIGRATION": "ready", "STOPPING": "stopped", "STOPPED": "stopped"}
+
+
+def _name(state: Any) -> str:
+    """A Serve status enum (or its string) as its plain name."""
+    return str(getattr(state, "value", state))
+
+
+def _use_threads(n: int) -> None:
+    """torch and OpenCV thread pools of this replica, as the worker pool sets them for a worker."""
+    import cv2
+    import torch
+
+    torch.set_num_threads(n)
+    with suppress(RuntimeError):  # already set in this process
+        torch.set_num_interop_threads(1)
+    cv2.setNumThreads(n)
+
+
+# -- the model deployment --------------------------------------------------------------------------------
+@dataclass(frozen=True)
+class ReplicaOutcome:
+    result: jobs.JobResult
+    run_ms: float          # inside the replica: decode + pipeline + encode
+    pid: int
+
+
+@serve.deployment(name=MODEL_DEPLOYMENT, max_ongoing_requests=1, max_queued_requests=8,
+                  ray_actor_options={"num_cpus": 1})
+class TeleWideModel:
+    """One replica: the pipeline built once by :func:`jobs.setup`, one :func:`jobs.execute` per job.
+    ``settings``: :class:`~app.settings.Settings` fields (TW_* environment variables apply too); this
+    replica reads model_store, threads_per_worker, warmup and log_level."""
+
+    def __init__(self, settings: dict[str, Any] | None = None) -> None:
+        cfg = Settings(**(settings or {}))
+        jsonlog.configure(cfg.log_level)
+        _use_threads(cfg.threads_per_worker)
+        t0 = time.perf_counter()
+        self._pipeline = jobs.setup(cfg.model_store.resolve(), cfg.warmup)
+        log.info("model replica ready", extra={"setup_ms": round((time.perf_counter() - t0) * 1000, 1),
+                                               "threads": cfg.threads_per_worker})
+
+    # Sync: Serve runs it in a thread, so health checks and cancellations are answered during a job.
+    def run_job(self, job: jobs.Job, deadline_unix_s: float, request_id: str = "") -> ReplicaOutcome:
+        if time.time() > deadline_unix_s:
+            raise JobTimeout("the job reached a replica after its deadline and was dropped")
+        token = jsonlog.request_id_var.set(request_id or None)
+        t0 = time.perf_counter()
+        try:
+            result = jobs.execute(self._pipeline, job)
+        finally:
+            jsonlog.request_id_var.reset(token)
+        return ReplicaOutcome(result, (time.perf_counter() - t0) * 1000, os.getpid())
+
+
+# -- the ingress's job runner -------------------------------------------------------------------------
+class RayJobRunner:
+    """A :class:`app.services.inference.JobRunner` over a handle to the model deployment. See the module
+    docstring for how its errors and status map onto the worker pool's."""
+
+    def __init__(self, handle: DeploymentHandle) -> None:
+        self._handle = handle
+        self._inflight = 0
+        self._avg_run_s = 1.0
+        self._replicas: tuple[WorkerStatus, ...] = ()
+        self._status_error: str | None = "the replicas' status is not known yet"
+        self.counters: dict[str, int] = {k: 0 for k in (
+            "submitted", "completed", "failed", "crashed", "rejected", "expired", "dropped", "restarts")}
+
+    async def run(self, job: Any, timeout_s: float, request_id: str = "") -> PoolOutcome:
+        t0 = time.perf_counter()
+        self.counters["submitted"] += 1
+        self._inflight += 1
+        response = self._handle.run_job.remote(job, time.time() + timeout_s, request_id)
+
+        async def result() -> ReplicaOutcome:
+            return await response
+
+        try:
+            out = await asyncio.wait_for(result(), timeout_s)
+        except TimeoutError:
+            response.cancel()
+            self.counters["dropped"] += 1
+            raise JobTimeout(f"the job did not finish within the {timeout_s:g} s timeout; it was cancelled (a job "
+                             "still waiting for a replica is dropped and will not run)") from None
+        except asyncio.CancelledError:  # the client went away
+            response.cancel()
+            raise
+        except BackPressureError as exc:
+            self.counters["rejected"] += 1
+            retry = exc.retry_after_s or self._avg_run_s
+            raise Overloaded(f"every replica is busy and {exc.args[0]} jobs are waiting (the queue is full, "
+                             f"max_queued_requests={exc.args[1]}); retry later",
+                             retry_after_s=int(min(60, max(1, math.ceil(retry))))) from None
+        except RayTaskError as exc:  # the replica raised: hand on its own error
+            cause = exc.cause
+            if isinstance(cause, JobTimeout):
+                self.counters["expired"] += 1
+            else:
+                self.counters["failed"] += 1
+            if isinstance(cause, (TeleWideError, RigError)):
+                raise cause from None
+            raise WorkerError(f"{type(cause).__name__}: {cause}") from None
+        except (RayActorError, ReplicaUnavailableError) as exc:
+            self.counters["crashed"] += 1
+            raise WorkerCrashed(f"the replica running this request died ({type(exc).__name__}); the request is "
+                                "lost, Serve replaces the replica and other requests are not affected") from None
+        except DeploymentUnavailableError as exc:
+            self.counters["failed"] += 1
+            raise Overloaded(f"the model deployment is unavailable: {exc.message}", retry_after_s=30) from None
+        except RequestCancelledError:
+            raise JobTimeout("the job was cancelled before it finished") from None
+        finally:
+            self._inflight -= 1
+        self.counters["completed"] += 1
+        self._avg_run_s = 0.8 * self._avg_run_s + 0.2 * out.run_ms / 1000
+        total_ms = (time.perf_counter() - t0) * 1000
+        # Serve does not say when a replica took the job: queue_ms is everything but the run itself
+        # (routing, Serve's queue, moving the job and the result).
+        return PoolOutcome(out.result, max(0.0, total_ms - out.run_ms), out.run_ms, out.pid)
+
+    def status(self) -> PoolStatus:
+        workers = self._replicas
+        if self._status_error is not None:
+            workers = tuple(WorkerStatus(w.index, w.pid, w.state, None, 0, self._status_error) for w in workers) or (
+                WorkerStatus(0, None, "unknown", None, 0, self._status_error),)
+        ready = self._status_error is None and any(w.state == "ready" for w in workers)
+        return PoolStatus(workers, 0, -1, self._inflight, ready, dict(self.counters))
+
+    async def watch(self, period_s: float = 1.0) -> None:
+        """Keep :meth:`status` fresh from ``serve.status()`` (a controller call, so never per request)."""
+        while True:
+            try:
+                st = await asyncio.to_thread(serve.status)
+                self._replicas, self._status_error = self._replicas_of(st)
+            except Exception as exc:  # the controller is restarting, say: report it, try again
+                self._status_error = f"Serve's status is unavailable: {type(exc).__name__}: {exc}"
+            await asyncio.sleep(period_s)
+
+    def _replicas_of(self, st: Any) -> tuple[tuple[WorkerStatus, ...], str | None]:
+        app = st.applications.get(self._handle.app_name)
+        dep = app.deployments.get(self._handle.deployment_name) if app is not None else None
+        if dep is None:
+            return (), f"deployment {self._handle.deployment_name!r} of application {self._handle.app_name!r} not found"
+        status = _name(dep.status)
+        message = None if status == "HEALTHY" else (dep.message or f"the deployment is {status}")
+        out: list[WorkerStatus] = []
+        # RUNNING first, so a replica's index is stable while the others come and go.
+        for state, n in sorted(dep.replica_states.items(), key=lambda kv: _name(kv[0]) != "RUNNING"):
+            name = _name(state)
+            mapped = _REPLICA_STATES.get(name, name.lower())
+            for _ in range(n):
+                out.append(WorkerStatus(len(out), None, mapped, None, 0, None if mapped == "ready" else message))
+        return tuple(out), None
+
+
+def ray_runner(handle: DeploymentHandle, status_period_s: float = 1.0):
+    """The runner factory for :func:`app.main.create_app`: a :class:`RayJobRunner` whose status is
+    refreshed in the background while the app runs."""
+
+    @asynccontextmanager
+    async def start(settings: Settings) -> AsyncIterator[RayJobRunner]:
+        runner = RayJobRunner(handle)
+        watcher = asyncio.create_task(runner.watch(status_period_s))
+        try:
+            yield runner
+        finally:
+            watcher.cancel()
+            with suppress(asyncio.CancelledError):
+                await watcher
+
+    return start
+
+
+# -- the ingress deployment ---------------------------------------------------------------------------
+@serve.deployment(name=INGRESS_DEPLOYMENT, max_ongoing_requests=100, ray_actor_options={"num_cpus": 0.5})
+@serve.ingress()
+class TeleWideIngress:
+    """The FastAPI app of :func:`app.main.create_app`, built on each replica (its lifespan loads the
+    registry for validation and the catalogue, and starts the runner; it runs no inference)."""
+
+    def __init__(self, model: DeploymentHandle, settings: dict[str, Any] | None = None) -> None:
+        self._model = model
+        self._settings = dict(settings or {})
+
+    def __serve_build_asgi_app__(self):
+        from app.main import create_app
+
+        return create_app(Settings(**self._settings), runner=ray_runner(self._model))
+
+
+# -- the application and its configuration ------------------------------------------------------------
+class AppArgs(BaseModel):
+    """``args`` of the application in a Serve config."""
+
+    model_config = ConfigDict(extra="forbid")
+
+    settings: dict[str, Any] = Field(default_factory=dict,
+                                     description="Settings fields for both deployments; TW_* variables apply too.")
+
+
+def build_app(args: dict[str, Any]) -> serve.Application:
+    """Serve's application builder (``import_path: app.deploy.ray_serve:build_app``). The settings are
+    checked here, at deploy time, so a typo fails the deployment with the field's name."""
+    parsed = AppArgs.model_validate(args or {})
+    Settings(**parsed.settings)
+    return TeleWideIngress.bind(TeleWideModel.bind(parsed.settings), parsed.settings)
+
+
+def read_config(path: str | Path | None = None) -> dict[str, Any]:
+    """A Serve config file as a dict (``docker/ray/serve.yaml`` by default)."""
+    path = Path(path) if path is not None else DEFAULT_CONFIG
+    if not path.is_file():
+        raise FileNotFoundError(f"no Serve config at {path}; pass --serve-config")
+    return yaml.safe_load(path.read_text())
+
+
+def deploy(config: dict[str, Any], timeout_s: float = 600.0) -> None:
+    """Deploys a Serve config on the connected Ray cluster, as ``serve run CONFIG`` and KubeRay do, and
+    waits until every application in it is RUNNING; raises RuntimeError with Serve's message if one
+    fails. Serve's HTTP options apply only when this call starts Serve on the cluster."""
+    from ray.serve._private.api import serve_start  # the call `serve run` makes; Ray is pinned
+    from ray.serve.schema import ServeDeploySchema
+
+    schema = ServeDeploySchema.model_validate(config)
+    client = serve_start(http_options=schema.http_options.model_dump(), proxy_location=schema.proxy_location)
+    submitted = time.time()  # an application deployed before this call does not count as running
+    client.deploy_apps(schema, _blocking=False)
+    names = [a.name for a in schema.applications]
+    deadline = time.monotonic() + timeout_s
+    while True:
+        apps = serve.status().applications
+        states = {n: apps[n] for n in names if n in apps and apps[n].last_deployed_time_s >= submitted - 1}
+        failed = {n: a.message for n, a in states.items() if _name(a.status) == "DEPLOY_FAILED"}
+        if failed:
+            raise RuntimeError("deployment failed: " + "; ".join(f"{n}: {m}" for n, m in failed.items()))
+        if len(states) == len(names) and all(_name(a.status) == "RUNNING" for a in states.values()):
+            return
+        if time.monotonic() > deadline:
+            raise RuntimeError(f"not running after {timeout_s:g} s: "
+                               + "; ".join(f"{n}: {_name(a.status)} {a.message}" for n, a in states.items()))
+        time.sleep(0.5)
+
+
+def _connect() -> bool:
+    """Connects to the Ray cluster of RAY_ADDRESS or the one running here; starts a local one if there
+    is none. True when this process started it."""
+    import ray
+
+    try:
+        ray.init(address="auto", namespace="serve")
+        return False
+    except ConnectionError:
+        ray.init(namespace="serve", include_dashboard=False)
+        return True
+
+
+def serve_forever(host: str, port: int, config_path: str | Path | None = None, store: str | Path | None = None) -> int:
+    """``python -m app serve --engine ray``: deploys the Serve config (HTTP on host:port; ``store``, when
+    given, as every application's model_store), serves until SIGINT/SIGTERM, then deletes the
+    applications and, if it started Ray, stops it."""
+    import ray
+
+    config = read_config(config_path)
+    config["http_options"] = {**(config.get("http_options") or {}), "host": host, "port": port}
+    if store is not None:
+        for app in config.get("applications", []):
+            args = app.setdefault("args", {}) or {}
+            args.setdefault("settings", {})["model_store"] = str(Path(store).resolve())
+            app["args"] = args
+    started = _connect()
+    stop = threading.Event()
+    for sig in (signal.SIGINT, signal.SIGTERM):
+        signal.signal(sig, lambda *_: stop.set())
+    try:
+        deploy(config)
+        where = "a local Ray instance started here" if started else f"the Ray cluster at {ray.get_runtime_context().gcs_address}"
+        print(f"serving on http://{host}:{port} with Ray Serve on {where}; Ctrl-C stops", flush=True)
+        stop.wait()
+    finally:
+        for app in config.get("applications", []):
+            with suppress(Exception):
+                serve.delete(app["name"])
+        if started:
+            with suppress(Exception):
+                serve.shutdown()
+            ray.shutdown()
+    return 0
