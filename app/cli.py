@@ -274,6 +274,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--hw", type=_hw, default=None, help="synthetic sample size; default per family")
     p.add_argument("--store", type=Path, default=DEFAULT_STORE)
     p.add_argument("--json", type=Path, default=None, help="also write the table as JSON here")
+    p.add_argument("--write-cards", action="store_true",
+                   help="record the measured rows in the model cards of model_store/ (manifest metrics)")
     p.set_defaults(func=cmd_evaluate)
 
     p = sub.add_parser("openapi", help="write openapi.yaml from the app, or check it")
@@ -302,7 +304,9 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def main(argv: list[str] | None = None) -> int:
+    argv = sys.argv[1:] if argv is None else argv
     args = build_parser().parse_args(argv)
+    args.argv = list(argv)  # so a command can record how it was run (evaluate --write-cards)
     if getattr(args, "needs_tele", False) and not args.tele:
         raise SystemExit("error: --tele is required")
     if args.command == "bokeh" and not (args.tele or args.disparity):

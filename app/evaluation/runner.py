@@ -80,6 +80,27 @@ def format_table(rows: list[dict]) -> str:
     return "\n".join(lines)
 
 
+def write_cards(rows: list[dict], store: Path, command: str) -> None:
+    """Record the measured rows of every mode that uses a model in that model's manifest and card."""
+    from dataclasses import replace
+
+    from app.inference.model_store import read_manifest, write_manifest
+    from app.inference.registry import latest_versions
+
+    for name, vdir in latest_versions(store).items():
+        mine = [r for r in rows if "/" in r["method"]
+                and name in FUSION_MODES[r["method"].split("/")[0]].models(StereoSource(r["method"].split("/")[1]))]
+        if not mine:
+            continue
+        keep = ("dataset", "method", "d1_all", "d1_cen", "d1_sur", "epe_all", "epe_cen", "epe_sur", "samples")
+        baselines = [r for r in rows if "/" not in r["method"] or r["method"].startswith("prop/classical")]
+        m = read_manifest(vdir)
+        metrics = dict(m.metrics)
+        metrics["evaluation"] = [{k: r[k] for k in keep} for r in mine + baselines]
+        metrics["evaluation_command"] = command
+        write_manifest(vdir, replace(m, metrics=metrics))
+
+
 def evaluate_cli(args) -> int:
     modes = list(FUSION_MODES) if args.modes == "all" else [m.strip() for m in args.modes.split(",")]
     unknown = [m for m in modes if m not in FUSION_MODES]
@@ -90,4 +111,8 @@ def evaluate_cli(args) -> int:
     print(format_table(rows))
     if args.json:
         args.json.write_text(json.dumps(rows, indent=2) + "\n")
+    if args.write_cards:
+        import shlex
+
+        write_cards(rows, args.store, "python -m app " + " ".join(shlex.quote(a) for a in args.argv))
     return 0

@@ -53,14 +53,14 @@ class SgbmConfig:
     max_disparity_wide_px: float = 184.0
     block_size: int = 9
     p1_per_px: int = 8
-    p2_per_px: int = 160
-    uniqueness_ratio: int = 10
+    p2_per_px: int = 256
+    uniqueness_ratio: int = 15
     speckle_window: int = 100
     speckle_range: int = 2
     pre_filter_cap: int = 31
     lr_max_diff_px: float = 1.0
     pad: bool = True
-    photometric: str = "meanstd"
+    photometric: str = "hist"
     use_wls: bool = False
     wls_lambda: float = 8000.0
     wls_sigma: float = 1.5

@@ -80,8 +80,8 @@ class GeodesicConfig:
         blur_px: Gaussian sigma (wide px) applied to the guide so texture noise does not read as edges.
     """
 
-    sigma_color: float = 10.0
-    cutoff_px: float = 200.0
+    sigma_color: float = 5.0
+    cutoff_px: float = 400.0
     scale: float = 0.5
     blur_px: float = 1.0
 
@@ -99,8 +99,8 @@ class FgsFillConfig:
         min_support: pixels whose filtered confidence is below this take the fallback (the planes).
     """
 
-    lam: float = 300.0
-    sigma_color: float = 2.0
+    lam: float = 100.0
+    sigma_color: float = 4.0
     min_support: float = 0.02
 
     def __post_init__(self) -> None:
@@ -418,7 +418,8 @@ def geodesic_nearest(wide: np.ndarray, centre: np.ndarray, confidence: np.ndarra
 
 
 def geodesic_fill(wide: np.ndarray, centre: np.ndarray, rig: TeleWideRig,
-                  confidence: np.ndarray | None = None, config: GeodesicConfig = GeodesicConfig(), fallback: np.ndarray | None = None,
+                  confidence: np.ndarray | None = None, config: GeodesicConfig = GeodesicConfig(),
+                  fallback: np.ndarray | None = None,
                   decay_px: float = 50.0, fallback_confidence: float = 0.1) -> tuple[np.ndarray, np.ndarray]:
     """Fill pixels without a centre value with the geodesically nearest centre value.
 

@@ -2,12 +2,13 @@
 validation data, and the measurement of the chosen defaults on synthetic test data and on Middlebury
 Motorcycle. Motorcycle is only measured, never searched on.
 
-    python -m app.fusion.tune tune --n 24       # grids on split_seeds("val", 24)
-    python -m app.fusion.tune measure --n 24    # SGBM + row / prop / fgs on split_seeds("test", 24) and Motorcycle
+    python -m app.fusion.tune tune --n 24     # the grids on split_seeds("val", 24)
+    python -m app.fusion.tune measure --n 24  # defaults on split_seeds("test", 24) and Motorcycle
 
 Both print markdown tables (the ones in docs/tuning.md). The search is staged (coordinate-wise), not a
-full product: SGBM first (scored by the centre after hole filling), then the background planes, then the
-geodesic fill and the FGS fill on top of the chosen planes; each stage keeps the previous winners.
+full product: SGBM first (scored by D1-all with the starting completion), then the background planes,
+then the geodesic fill and the FGS fill on top of the chosen planes; each stage keeps the previous
+winners.
 """
 
 from __future__ import annotations
@@ -23,7 +24,13 @@ import numpy as np
 
 from app.evaluation import MetricAccumulator
 from app.fusion.classical_stereo import SgbmConfig, classical_stereo
-from app.fusion.surround import CompletionConfig, complete_surround
+from app.fusion.surround import (
+    CompletionConfig,
+    FgsFillConfig,
+    GeodesicConfig,
+    PlaneConfig,
+    complete_surround,
+)
 from app.geometry import TeleWideRig
 
 # working sizes per synthetic family (others use the generator's default)
@@ -36,6 +43,19 @@ PLANE_GRID = {"n_bands": (4, 6, 8), "quantile": (0.5, 0.7, 1.0), "vertical": ("p
               "behind_penalty": (0.0, 1.0)}
 GEODESIC_GRID = {"sigma_color": (5.0, 10.0, 20.0), "cutoff_px": (100.0, 200.0, 400.0)}
 FGS_GRID = {"lam": (100.0, 300.0, 1000.0), "sigma_color": (1.0, 2.0, 4.0)}
+
+# The search starts from the winners of the previous round on the same validation data (docs/tuning.md,
+# rounds 1-3), written out so that re-running reproduces the recorded tables whatever the defaults are.
+START_SGBM = SgbmConfig(block_size=9, p1_per_px=8, p2_per_px=160, uniqueness_ratio=10, speckle_window=100,
+                        speckle_range=2, pre_filter_cap=31, lr_max_diff_px=1.0, pad=True,
+                        photometric="meanstd", use_wls=False)
+START_COMPLETION = CompletionConfig(
+    method="geodesic",
+    planes=PlaneConfig(n_bands=8, quantile=1.0, vertical="plane", inlier_px=1.0, ransac_iters=64,
+                       behind_penalty=0.0, min_points=30, max_points=1000),
+    geodesic=GeodesicConfig(sigma_color=10.0, cutoff_px=200.0, scale=0.5, blur_px=1.0),
+    fgs=FgsFillConfig(lam=300.0, sigma_color=2.0, min_support=0.02),
+    decay_px=50.0, plane_confidence=0.1)
 
 # Middlebury 2014 Motorcycle's calib.txt gives ndisp=270 at 2964 px width; skimage's copy is 741 wide
 MOTORCYCLE_MAX_DISP_PX = 270 * 741 / 2964
@@ -99,7 +119,8 @@ def centres(pairs: list[Pair], sgbm: SgbmConfig) -> list[tuple[np.ndarray, np.nd
     return [classical_stereo(p.wide, p.tele, p.rig, sgbm) for p in pairs]
 
 
-def score(pairs: list[Pair], cents: list[tuple[np.ndarray, np.ndarray]], completion: CompletionConfig) -> dict:
+def score(pairs: list[Pair], cents: list[tuple[np.ndarray, np.ndarray]],
+          completion: CompletionConfig) -> dict:
     """Pixel-pooled metrics of SGBM centre + ``completion`` over ``pairs``."""
     acc = MetricAccumulator()
     for p, (d, c) in zip(pairs, cents):
@@ -135,16 +156,18 @@ def tune(n: int) -> tuple[SgbmConfig, CompletionConfig]:
     """The staged search on split_seeds('val', n); prints every stage's table and the winners."""
     t0 = time.perf_counter()
     pairs = synthetic_pairs("val", n)
-    sgbm = dataclasses.replace(SgbmConfig(), max_disparity_wide_px=max_disparity(pairs))
-    print(f"{len(pairs)} val samples, data sha256 {fingerprint(pairs)} ({time.perf_counter() - t0:.0f} s to render); "
-          f"SGBM range {sgbm.max_disparity_wide_px} wide px")
-    base_completion = CompletionConfig()
+    sgbm = dataclasses.replace(START_SGBM, max_disparity_wide_px=max_disparity(pairs))
+    print(f"{len(pairs)} val samples, data sha256 {fingerprint(pairs)} "
+          f"({time.perf_counter() - t0:.0f} s to render); SGBM range {sgbm.max_disparity_wide_px} wide px")
+    base_completion = START_COMPLETION
 
     def sgbm_score(cfg: SgbmConfig) -> dict:
         return score(pairs, centres(pairs, cfg), base_completion)
 
-    sgbm, _ = best_of(grid(sgbm, SGBM_GRID), sgbm_score, "d1_cen", list(SGBM_GRID), "SGBM, stage 1")
-    sgbm, _ = best_of(grid(sgbm, SGBM_GRID_2), sgbm_score, "d1_cen", list(SGBM_GRID_2), "SGBM, stage 2")
+    # scored by the final objective (D1-all of SGBM + completion), not by D1-cen alone: a sparser SGBM can
+    # win the centre while handing the completion worse seeds (round 4 in docs/tuning.md)
+    sgbm, _ = best_of(grid(sgbm, SGBM_GRID), sgbm_score, "d1_all", list(SGBM_GRID), "SGBM, stage 1")
+    sgbm, _ = best_of(grid(sgbm, SGBM_GRID_2), sgbm_score, "d1_all", list(SGBM_GRID_2), "SGBM, stage 2")
     cents = centres(pairs, sgbm)
 
     def planes_score(p):
@@ -175,6 +198,7 @@ def tune(n: int) -> tuple[SgbmConfig, CompletionConfig]:
 MEASURED = (("SGBM + row fill", "row"), ("SGBM + prop (planes + geodesic)", "geodesic"),
             ("SGBM + fgs_fill", "fgs"), ("SGBM + planes alone", "planes"))
 METRIC_KEYS = ("d1_all", "d1_cen", "d1_sur", "epe_all", "epe_cen", "epe_sur")
+METRIC_NAMES = ("D1-all", "D1-cen", "D1-sur", "EPE-all", "EPE-cen", "EPE-sur")
 
 
 def _family(pair: Pair) -> str:
@@ -186,7 +210,7 @@ def measure_table(pairs: list[Pair], sgbm: SgbmConfig, label: str) -> None:
     the pairs come from several."""
     cents = centres(pairs, sgbm)
     print(f"\n### {label} (data sha256 {fingerprint(pairs)})\n")
-    print("| method | D1-all | D1-cen | D1-sur | EPE-all | EPE-cen | EPE-sur |\n|---|---|---|---|---|---|---|")
+    print("| method | " + " | ".join(METRIC_NAMES) + " |\n|---|" + "---|" * len(METRIC_NAMES))
     sgbm_only = MetricAccumulator()
     for p, (d, _) in zip(pairs, cents):
         sgbm_only.add(d, p.disparity, p.rig)

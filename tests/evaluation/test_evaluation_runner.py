@@ -1,0 +1,30 @@
+"""The evaluate command end to end on two small synthetic test samples."""
+
+import json
+import shutil
+
+from app.cli import main
+from app.inference.model_store import read_manifest
+from app.inference.registry import latest_versions
+
+
+def test_evaluate_reports_baselines_and_modes_and_writes_cards(tiny_store, tmp_path, capsys):
+    store = tmp_path / "store"
+    shutil.copytree(tiny_store, store)
+    out = tmp_path / "eval.json"
+    assert main(["evaluate", "--dataset", "synth-test", "--n", "2", "--hw", "64x192", "--modes", "prop,full",
+                 "--store", str(store), "--json", str(out), "--write-cards"]) == 0
+    table = capsys.readouterr().out
+    assert "| synth-test | sgbm+rowfill |" in table and "| synth-test | full/learned |" in table
+    rows = json.loads(out.read_text())
+    methods = {r["method"] for r in rows}
+    assert {"sgbm+rowfill", "sgbm-w", "prop/classical", "prop/learned", "full/learned", "full/classical"} <= methods
+    for r in rows:
+        assert r["samples"] == 2 and 0 <= r["d1_all"] <= 100
+    # sgbm-w has no estimate outside the tele FOV: its surround is all wrong by construction
+    assert next(r for r in rows if r["method"] == "sgbm-w")["d1_sur"] == 100.0
+    m = read_manifest(latest_versions(store)["shg-fusion"])
+    ev = m.metrics["evaluation"]
+    assert {"full/learned", "full/classical", "sgbm+rowfill"} <= {r["method"] for r in ev}
+    assert m.metrics["evaluation_command"].startswith("python -m app evaluate")
+    assert "full/learned" in (latest_versions(store)["shg-fusion"] / "MODEL_CARD.md").read_text()
