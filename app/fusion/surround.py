@@ -99,8 +99,8 @@ class FgsFillConfig:
         min_support: pixels whose filtered confidence is below this take the fallback (the planes).
     """
 
-    lam: float = 100.0
-    sigma_color: float = 4.0
+    lam: float = 1000.0
+    sigma_color: float = 2.0
     min_support: float = 0.02
 
     def __post_init__(self) -> None:

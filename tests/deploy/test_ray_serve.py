@@ -159,7 +159,9 @@ def _run(outcome, timeout_s=5.0):
     handle = _Handle(outcome)
     runner = ray_serve.RayJobRunner(handle)
     try:
-        return asyncio.run(runner.run("job", timeout_s, "rid")), runner, handle
+        # a thread of its own: an event loop may already run in this one (Playwright's sync API does)
+        with ThreadPoolExecutor(1) as pool:
+            return pool.submit(asyncio.run, runner.run("job", timeout_s, "rid")).result(), runner, handle
     except BaseException as exc:  # the mapped error is what the test looks at
         return exc, runner, handle
 
