@@ -10,6 +10,7 @@
     python -m app synth-preview OUT.png [--hw 192x640] [--seeds 0,1]
     python -m app synth-bench [--hw 192x640] [--n 10]
     python -m app bench-nets [--runs 5]
+    python -m app tune tune|measure [--n 24]         the classical defaults (docs/tuning.md)
 """
 
 from __future__ import annotations
@@ -191,6 +192,20 @@ def cmd_synth_bench(args) -> int:
     return 0
 
 
+def cmd_tune(args) -> int:
+    from app.fusion import tune
+
+    (tune.tune if args.what == "tune" else tune.measure)(args.n)
+    return 0
+
+
+def cmd_demo_examples(args) -> int:
+    from app.demo_examples import EXAMPLES_DIR, write_examples
+
+    write_examples(args.out or EXAMPLES_DIR)
+    return 0
+
+
 def cmd_bench_nets(args) -> int:
     from app.nets.benchmark import main as bench
 
@@ -296,6 +311,16 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--n", type=int, default=10)
     p.add_argument("--families", default=families)
     p.set_defaults(func=cmd_synth_bench)
+
+    p = sub.add_parser("tune", help="choose the classical SGBM/completion defaults on synthetic val data, or "
+                                    "measure them on the test split and Motorcycle (docs/tuning.md)")
+    p.add_argument("what", choices=("tune", "measure"))
+    p.add_argument("--n", type=int, default=24, help="number of synthetic seeds")
+    p.set_defaults(func=cmd_tune)
+
+    p = sub.add_parser("demo-examples", help="write the demo page's example pairs (app/static/examples)")
+    p.add_argument("--out", type=Path, default=None)
+    p.set_defaults(func=cmd_demo_examples)
 
     p = sub.add_parser("bench-nets", help="CPU timings, training throughput and sizes of the networks")
     p.add_argument("--runs", type=int, default=5)

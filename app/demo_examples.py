@@ -18,7 +18,6 @@ Run ``python -m app.demo_examples`` after changing the scenes; the files are com
 
 from __future__ import annotations
 
-import argparse
 import io
 import json
 from pathlib import Path
@@ -81,13 +80,14 @@ def build_examples(out_dir: Path = EXAMPLES_DIR) -> list[dict]:
     return entries
 
 
-def main(argv: list[str] | None = None) -> None:
-    p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    p.add_argument("--out", type=Path, default=EXAMPLES_DIR, help="output folder (default: app/static/examples)")
-    args = p.parse_args(argv)
-    for e in build_examples(args.out):
+def write_examples(out_dir: Path = EXAMPLES_DIR) -> None:
+    for e in build_examples(out_dir):
         print(f"{e['key']}: zoom {e['zoom']:g}, tele_rect {e['tele_rect']}")
 
 
 if __name__ == "__main__":
-    main()
+    import sys
+
+    from app.cli import main
+
+    raise SystemExit(main(["demo-examples", *sys.argv[1:]]))

@@ -2,8 +2,8 @@
 validation data, and the measurement of the chosen defaults on synthetic test data and on Middlebury
 Motorcycle. Motorcycle is only measured, never searched on.
 
-    python -m app.fusion.tune tune --n 24     # the grids on split_seeds("val", 24)
-    python -m app.fusion.tune measure --n 24  # defaults on split_seeds("test", 24) and Motorcycle
+    python -m app tune tune --n 24     # the grids on split_seeds("val", 24)
+    python -m app tune measure --n 24  # defaults on split_seeds("test", 24) and Motorcycle
 
 Both print markdown tables (the ones in docs/tuning.md). The search is staged (coordinate-wise), not a
 full product: SGBM first (scored by D1-all with the starting completion), then the background planes,
@@ -13,7 +13,6 @@ winners.
 
 from __future__ import annotations
 
-import argparse
 import dataclasses
 import hashlib
 import itertools
@@ -257,16 +256,9 @@ def measure(n: int) -> None:
     time_completion()
 
 
-def main(argv: Sequence[str] | None = None) -> None:
-    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    parser.add_argument("what", choices=("tune", "measure"))
-    parser.add_argument("--n", type=int, default=24, help="number of synthetic seeds")
-    args = parser.parse_args(argv)
-    if args.what == "tune":
-        tune(args.n)
-    else:
-        measure(args.n)
-
-
 if __name__ == "__main__":
-    main()
+    import sys
+
+    from app.cli import main
+
+    raise SystemExit(main(["tune", *sys.argv[1:]]))
