@@ -74,11 +74,18 @@ async def test_timeout_drops_the_waiting_job(slow, pair):
     done0 = counter(before, 'tw_jobs_total{outcome="completed"}')
     dropped0 = counter(before, 'tw_jobs_total{outcome="dropped"}')
     t0 = time.monotonic()
-    running, waiting = await asyncio.gather(
-        slow.post(URL, files=files(pair), headers={"X-Request-ID": "long-sleep=6"}),
-        slow.post(URL, files=files(pair), headers={"X-Request-ID": "victim"}))
-    elapsed = time.monotonic() - t0
-    assert 2.9 < elapsed < 5.5, elapsed  # both answered at the 3 s timeout, not after the 6 s job
+    long_task = asyncio.create_task(
+        slow.post(URL, files=files(pair), headers={"X-Request-ID": "long-sleep=6"}))
+    # The victim must queue behind the long job, so send it only once the worker has taken that one.
+    while counter((await slow.get("/metrics")).text, "tw_workers_busy") < 1:
+        assert time.monotonic() - t0 < 2.0, "the long job did not start"
+        await asyncio.sleep(0.02)
+    t1 = time.monotonic()
+    waiting = await slow.post(URL, files=files(pair), headers={"X-Request-ID": "victim"})
+    running = await long_task
+    elapsed, waited = time.monotonic() - t0, time.monotonic() - t1
+    assert 2.9 < elapsed < 5.5, elapsed  # answered at the 3 s timeout, not after the 6 s job
+    assert 2.5 < waited < 5.5, waited
     assert_problem(running, 504, "did not finish")
     assert_problem(waiting, 504, "dropped")
     # Let the long job end: the waiting one must never run afterwards.
