@@ -5,7 +5,8 @@
     python -m app serve    [--host 127.0.0.1] [--port 8000] [--engine local|ray] [--serve-config YAML]
     python -m app synth    --split train --n 2000 --hw 192x640 --out data/synth
     python -m app train    --config configs/train/rgbd_lite.yaml [--resume]
-    python -m app evaluate [--dataset synth-test|motorcycle|kitti:DIR|sceneflow:DIR|middlebury:DIR] ...
+    python -m app evaluate [--dataset synth-test|synth-val|motorcycle|kitti:DIR|sceneflow:DIR|middlebury:DIR] ...
+    python -m app real-check [--split dev|held-out]  disparity pictures on real photos (no GT)
     python -m app openapi [--check]                  write (or check) openapi.yaml from the app
     python -m app synth-preview OUT.png [--hw 192x640] [--seeds 0,1]
     python -m app synth-bench [--hw 192x640] [--n 10]
@@ -219,6 +220,17 @@ def cmd_evaluate(args) -> int:
     return evaluate_cli(args)
 
 
+def cmd_real_check(args) -> int:
+    from app.evaluation.real_check import write_check
+    from app.inference.pipeline import Pipeline
+    from app.inference.registry import ModelRegistry
+
+    out = args.out or Path("docs/images") / f"real_check_{args.split}.jpg"
+    keys = write_check(Pipeline(ModelRegistry.load(args.store)), out, args.split)
+    print(f"wrote {out}: {', '.join(keys)}")
+    return 0
+
+
 def _add_pair_args(p: argparse.ArgumentParser) -> None:
     from app.inference.modes import DEFAULT_MODE, FUSION_MODES
 
@@ -282,16 +294,25 @@ def build_parser() -> argparse.ArgumentParser:
 
     p = sub.add_parser("evaluate", help="D1 and EPE of fusion modes and baselines, as the paper reports them")
     p.add_argument("--dataset", action="append", default=None,
-                   help="synth-test, motorcycle, kitti:DIR, sceneflow:DIR or middlebury:DIR (repeatable)")
+                   help="synth-test, synth-val (for model selection), motorcycle, kitti:DIR, sceneflow:DIR or "
+                        "middlebury:DIR (repeatable)")
     p.add_argument("--modes", default="all", help="comma-separated fusion modes, or 'all'")
     p.add_argument("--stereo", default="learned,classical")
     p.add_argument("--n", type=int, default=24, help="synthetic test samples")
     p.add_argument("--hw", type=_hw, default=None, help="synthetic sample size; default per family")
     p.add_argument("--store", type=Path, default=DEFAULT_STORE)
     p.add_argument("--json", type=Path, default=None, help="also write the table as JSON here")
+    p.add_argument("--markdown", type=Path, default=None,
+                   help="also write the tables, one per dataset as the paper lays them out, as markdown here")
     p.add_argument("--write-cards", action="store_true",
                    help="record the measured rows in the model cards of model_store/ (manifest metrics)")
     p.set_defaults(func=cmd_evaluate)
+
+    p = sub.add_parser("real-check", help="disparity pictures of every mode on real photographs (no ground truth)")
+    p.add_argument("--split", default="dev", choices=["dev", "held-out"])
+    p.add_argument("--out", type=Path, default=None, help="default docs/images/real_check_<split>.jpg")
+    p.add_argument("--store", type=Path, default=DEFAULT_STORE)
+    p.set_defaults(func=cmd_real_check)
 
     p = sub.add_parser("openapi", help="write openapi.yaml from the app, or check it")
     p.add_argument("--out", type=Path, default=None)

@@ -17,13 +17,16 @@ from app.inference.registry import ModelRegistry
 
 
 def iter_dataset(spec: str, n: int, hw: tuple[int, int] | None) -> Iterator:
-    """Tele-wide samples of a dataset spec: synth-test, motorcycle, or kind:DIR."""
+    """Tele-wide samples of a dataset spec: synth-test, synth-val, motorcycle, or kind:DIR.
+
+    synth-val is the validation seeds at full size: for choosing between models and settings, so the test
+    split and Motorcycle stay measurements only."""
     from app.training import datasets
 
-    if spec == "synth-test":
+    if spec in ("synth-test", "synth-val"):
         from app.synth import FAMILIES, make_sample, split_seeds
 
-        for seed in split_seeds("test", n):
+        for seed in split_seeds(spec.removeprefix("synth-"), n):
             yield make_sample(seed, FAMILIES[seed % len(FAMILIES)], hw=hw)
     elif spec == "motorcycle":
         yield datasets.motorcycle_sample()
@@ -80,6 +83,19 @@ def format_table(rows: list[dict]) -> str:
     return "\n".join(lines)
 
 
+def format_report(rows: list[dict], command: str) -> str:
+    """The tables as the paper lays out its Tables I-VI: one table per dataset, one row per method, D1 and
+    EPE over all pixels, the centre (tele FOV) and the surround, with the command that measured them."""
+    parts = ["# Evaluation", "", "Written by `python -m app evaluate`; reproduce with", "", "```bash", command, "```", "",
+             "D1: % of labelled pixels with |d - gt| > 3 px and > 5 % of gt (a pixel without an estimate is wrong); "
+             "EPE in wide pixels. cen = tele FOV, sur = the rest of the wide image. `mode/stereo` rows are fusion "
+             "modes; the others are the classical baselines.", ""]
+    for dataset in dict.fromkeys(r["dataset"] for r in rows):
+        mine = [r for r in rows if r["dataset"] == dataset]
+        parts += [f"## {dataset} ({mine[0]['samples']} samples)", "", format_table(mine), ""]
+    return "\n".join(parts)
+
+
 def write_cards(rows: list[dict], store: Path, command: str) -> None:
     """Record the measured rows of every mode that uses a model in that model's manifest and card."""
     from dataclasses import replace
@@ -108,11 +124,14 @@ def evaluate_cli(args) -> int:
         raise SystemExit(f"error: unknown mode(s) {unknown}; choose from {', '.join(FUSION_MODES)}")
     stereos = [StereoSource(s.strip()) for s in args.stereo.split(",")]
     rows = evaluate(args.dataset or ["synth-test", "motorcycle"], modes, stereos, args.store, args.n, args.hw)
+    import shlex
+
+    command = "python -m app " + " ".join(shlex.quote(a) for a in args.argv)
     print(format_table(rows))
     if args.json:
         args.json.write_text(json.dumps(rows, indent=2) + "\n")
+    if args.markdown:
+        args.markdown.write_text(format_report(rows, command))
     if args.write_cards:
-        import shlex
-
-        write_cards(rows, args.store, "python -m app " + " ".join(shlex.quote(a) for a in args.argv))
+        write_cards(rows, args.store, command)
     return 0

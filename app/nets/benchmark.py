@@ -1,6 +1,6 @@
 """CPU timings and sizes of the networks: ``python -m app bench-nets``.
 
-* lite profiles: forward latency at 1x3x192x640 (the predictor's working resolution) with 2 threads
+* lite profiles (``lite`` and its named variants such as ``lite-lite0``): forward latency at 1x3x192x640 (the predictor's working resolution) with 2 threads
   under ``torch.inference_mode()``, and training throughput (samples/s of forward + loss + backward +
   Adam step) at batch 4 x 3 x 128 x 384 with 1 thread;
 * paper profiles: one forward at 1x3x256x512 (2 threads), to show the gap;
@@ -115,16 +115,18 @@ def main(runs: int = 5) -> None:
     print(f"lite, {_load()}\n  forward 1x3x{h}x{w} under inference_mode: wall s with 2 threads "
           f"(median, min of {runs}), cpu s with 1 thread (median)\n  train step {TRAIN_BATCH}x3x{th}x{tw}, "
           "forward + loss + backward + Adam, 1 thread: samples/s by wall (median, best) and by cpu (median)")
-    print(f"{'network':<18}{'params':>10}{'fwd wall':>10}{'min':>7}{'fwd cpu':>9}"
+    print(f"{'network':<30}{'params':>10}{'fwd wall':>10}{'min':>7}{'fwd cpu':>9}"
           f"{'train/s wall':>14}{'best':>7}{'train/s cpu':>13}")
-    for name in NETWORKS:
+    # every CPU variant: "lite" and its named alternatives (e.g. "lite-lite0", the pretrained encoder)
+    for name, profile in [(n, p) for n, cls in NETWORKS.items() for p in cls.PROFILES if p.startswith("lite")]:
         torch.manual_seed(0)
-        net = build_network(name, "lite")
+        net = build_network(name, profile)
         fwd = forward_seconds(net, LITE_FORWARD_HW, runs)
         fwd_cpu = forward_seconds(net, LITE_FORWARD_HW, runs, threads=1, clock=time.thread_time)
         step = train_step_seconds(net, runs)
         step_cpu = train_step_seconds(net, runs, clock=time.thread_time)
-        print(f"{name:<18}{param_count(net):>10,}{med(fwd):>10.3f}{min(fwd):>7.3f}{med(fwd_cpu):>9.3f}"
+        label = name if profile == "lite" else f"{name} ({profile})"
+        print(f"{label:<30}{param_count(net):>10,}{med(fwd):>10.3f}{min(fwd):>7.3f}{med(fwd_cpu):>9.3f}"
               f"{TRAIN_BATCH / med(step):>14.2f}{TRAIN_BATCH / min(step):>7.2f}"
               f"{TRAIN_BATCH / med(step_cpu):>13.2f}", flush=True)
     h, w = PAPER_FORWARD_HW

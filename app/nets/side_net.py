@@ -31,9 +31,19 @@ from torch import Tensor, nn
 from app.nets import features as feat
 from app.nets.blocks import SoftArgmax, StackConfig, StackedHourglass, check_multiples
 from app.nets.config import SerializableConfig
-from app.nets.normalize import (IMAGENET_MEAN, IMAGENET_STD, ImageNormalize, as_map, check_image,
-                                disparity_channel, finite_or_zero)
+from app.nets.efficientnet_lite import LITE0_MEAN, LITE0_STD, Lite0RGBDFeatures, load_imagenet
+from app.nets.normalize import (
+    IMAGENET_MEAN,
+    IMAGENET_STD,
+    ImageNormalize,
+    as_map,
+    check_image,
+    disparity_channel,
+    finite_or_zero,
+)
 from app.nets.outputs import NetOutput
+
+ENCODERS = ("conv", "lite0")
 
 
 @dataclass(frozen=True)
@@ -42,6 +52,11 @@ class SIDENetConfig(SerializableConfig):
 
     maxdisp:        disparity scale in input pixels (bins over [0, maxdisp), inputs divided by it).
     features / stack: the extractor and the 2D stacked hourglass.
+    encoder:        "conv" (the PSMNet-style ``features`` on every input channel, the paper) or "lite0"
+                    (an EfficientNet-Lite0 image encoder that can start from ImageNet weights, with the
+                    disparity channels encoded beside it; :class:`app.nets.efficientnet_lite.Lite0RGBDFeatures`,
+                    of which ``features`` gives only ``out_channels``). "lite0" wants
+                    ``mean``/``std`` = ``LITE0_MEAN``/``LITE0_STD``, the normalisation its weights were trained with.
     num_bins:       classifier outputs: disparity bins over [0, maxdisp) (the paper's D = maxdisp), or
                     the signed residual bins when ``residual``.
     sparse_channel / validity_channel / prior_channel / residual / residual_range: see module doc.
@@ -52,6 +67,7 @@ class SIDENetConfig(SerializableConfig):
     maxdisp: int = 192
     features: feat.FeatureConfig = feat.PAPER
     stack: StackConfig = StackConfig(channels=32, num_stacks=3)
+    encoder: str = "conv"
     num_bins: int = 192
     sparse_channel: bool = False
     validity_channel: bool = False
@@ -72,6 +88,8 @@ class SIDENetConfig(SerializableConfig):
             raise ValueError("SIDENetConfig: validity_channel describes the sparse channel; enable it too")
         if self.residual_range <= 0:
             raise ValueError("SIDENetConfig: residual_range must be > 0")
+        if self.encoder not in ENCODERS:
+            raise ValueError(f"SIDENetConfig: encoder must be one of {ENCODERS}, got {self.encoder!r}")
 
     @property
     def in_channels(self) -> int:
@@ -87,6 +105,10 @@ PROFILES: dict[str, SIDENetConfig] = {
     "lite": SIDENetConfig(maxdisp=96, features=feat.LITE,
                           stack=StackConfig(channels=32, num_stacks=2, pre_residual=False),
                           num_bins=33, residual=True, residual_range=16.0, **_RGBD),
+    # "lite" with the ImageNet-pretrained EfficientNet-Lite0 image encoder (the surround issue's ablation).
+    "lite-lite0": SIDENetConfig(maxdisp=96, features=feat.LITE, encoder="lite0", mean=LITE0_MEAN, std=LITE0_STD,
+                                stack=StackConfig(channels=32, num_stacks=2, pre_residual=False),
+                                num_bins=33, residual=True, residual_range=16.0, **_RGBD),
     "tiny": SIDENetConfig(maxdisp=16, features=feat.TINY, stack=StackConfig(channels=4, num_stacks=2),
                           num_bins=9, residual=True, residual_range=4.0, **_RGBD),
 }
@@ -102,7 +124,9 @@ class SIDENet(nn.Module):
         super().__init__()
         self.cfg = cfg
         self.normalize = ImageNormalize(cfg.mean, cfg.std)
-        self.features = feat.FeatureExtractor(cfg.features, in_channels=cfg.in_channels)
+        self.features: nn.Module = (
+            Lite0RGBDFeatures(cfg.in_channels - 3, cfg.features.out_channels) if cfg.encoder == "lite0"
+            else feat.FeatureExtractor(cfg.features, in_channels=cfg.in_channels))
         self.stack = StackedHourglass(cfg.stack, cfg.features.out_channels, cfg.num_bins, dims=2)
         self.head = (SoftArgmax.signed(cfg.num_bins, cfg.residual_range) if cfg.residual
                      else SoftArgmax.uniform(cfg.num_bins, cfg.maxdisp))
@@ -110,6 +134,12 @@ class SIDENet(nn.Module):
     @classmethod
     def from_config(cls, cfg: SIDENetConfig) -> SIDENet:
         return cls(cfg)
+
+    def init_pretrained(self) -> None:
+        """Start the image encoder from ImageNet weights (``encoder="lite0"`` only; training calls this)."""
+        if not isinstance(self.features, Lite0RGBDFeatures):
+            raise ValueError(f"encoder {self.cfg.encoder!r} has no pretrained weights; use encoder='lite0'")
+        load_imagenet(self.features.encoder)
 
     def forward(self, image: Tensor, sparse: Tensor | None = None, valid: Tensor | None = None,
                 prior: Tensor | None = None) -> NetOutput:
@@ -148,4 +178,4 @@ class SIDENet(nn.Module):
         return as_map(x, image, name)
 
 
-__all__ = ["SIDENet", "SIDENetConfig", "PROFILES"]
+__all__ = ["PROFILES", "SIDENet", "SIDENetConfig"]

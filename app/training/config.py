@@ -38,6 +38,7 @@ class TrainConfig:
     architecture: str                          # a key of app.nets.registry.NETWORKS
     profile: str = "lite"
     overrides: dict[str, Any] = field(default_factory=dict)  # merged into the profile's config dict
+    init: str = "scratch"                      # 'imagenet': start the image encoder from ImageNet weights
     version: str = "0.1.0"
     run_dir: str = "runs/rgbd"
     store: str = "model_store"
@@ -56,9 +57,15 @@ class TrainConfig:
     sparse_source: str = "gt"                  # rgbd: sample the centre from 'gt' (paper) or 'sgbm'
     surround_sample_prob: float = 0.0          # rgbd: chance a sample also gets 12 % surround samples
     upstream: dict[str, str] = field(default_factory=dict)   # shg-fusion: model_store names of its inputs
-    stereo_source: str = "learned"             # shg-fusion: train on MT-TW-SMNet's map or SGBM's completion
+    stereo_source: str = "learned"             # shg-fusion: MT-TW-SMNet's map, SGBM's completion or 'mixed'
     data: DataConfig = field(default_factory=DataConfig)
     loss: LossConfig = field(default_factory=LossConfig)
+
+    def __post_init__(self) -> None:
+        for name, allowed in (("init", ("scratch", "imagenet")), ("sparse_source", ("gt", "sgbm")),
+                              ("stereo_source", ("learned", "classical", "mixed"))):
+            if getattr(self, name) not in allowed:
+                raise ValueError(f"TrainConfig.{name} must be one of {allowed}, got {getattr(self, name)!r}")
 
     def to_dict(self) -> dict[str, Any]:
         return asdict(self)

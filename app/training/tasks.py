@@ -7,12 +7,18 @@ them at inference, and returns the output the loss and the validation metric rea
 from __future__ import annotations
 
 from dataclasses import dataclass
+from pathlib import Path
 
+import numpy as np
 import torch
 from torch import Tensor
 
+from app.dataclass_io import config_from_dict
+from app.fusion.surround import CompletionConfig, complete_surround
+from app.geometry import TeleWideRig
 from app.nets.outputs import NetOutput
 from app.training.config import TrainConfig
+from app.training.prepared import check_cache_config
 
 TELE_RATE = 0.20      # the paper's sparse sampling rates, RGBD-SHG-SIDENet
 SURROUND_RATE = 0.12
@@ -82,18 +88,43 @@ class SideTask(Task):
 class FusionTask(Task):
     """SHG-Fusion on the outputs of the trained (frozen) upstream models, fed as the pipeline feeds it.
 
-    With ``stereo_source='learned'`` the stereo map is MT-TW-SMNet's stereo branch and RGBD-SHG-SIDENet
-    samples it in the tele FOV. With ``'classical'`` the stereo map is the classical completion of SGBM
-    (what the pipeline's ``shg``/``full`` modes use with stereo=classical) and RGBD-SHG-SIDENet samples
-    SGBM's centre; no MT-TW-SMNet is needed.
+    With ``stereo_source='learned'`` the stereo map is MT-TW-SMNet's stereo branch; RGBD-SHG-SIDENet samples
+    it in the tele FOV and, when it has a prior channel, gets the classical completion of that centre (computed
+    here per sample, with the cache's completion settings, exactly as the pipeline does). With ``'classical'``
+    the stereo map is the classical completion of SGBM (the pipeline's ``shg``/``full`` with stereo=classical)
+    and RGBD-SHG-SIDENet samples SGBM's centre; no MT-TW-SMNet is needed. ``'mixed'`` draws one of the two per
+    step, so that one shipped fusion model serves both stereo sources.
     """
+
+    def __init__(self, cfg: TrainConfig, net: torch.nn.Module, upstream: dict[str, torch.nn.Module] | None = None):
+        super().__init__(cfg, net, upstream)
+        self.completion = config_from_dict(CompletionConfig, check_cache_config(Path(cfg.data.cache_dir))["completion"])
+
+    def _source(self, generator: torch.Generator) -> str:
+        if self.cfg.stereo_source != "mixed":
+            return self.cfg.stereo_source
+        return "learned" if float(torch.rand((), generator=generator)) < 0.5 else "classical"
+
+    def _completion_of(self, centre: Tensor, confidence: Tensor, batch: dict[str, Tensor]) -> Tensor:
+        """(B, H, W) classical completion of a (B, H, W) centre estimate (and its confidence) inside each
+        sample's tele rect."""
+        out = []
+        for b in range(centre.shape[0]):
+            rig = TeleWideRig.from_rect(tuple(centre.shape[-2:]), tuple(batch["tele_rect"][b].tolist()))
+            wide = (batch["wide"][b].permute(1, 2, 0).cpu().numpy() * 255).round().astype(np.uint8)
+            c = np.where(rig.tele_mask(), centre[b].cpu().numpy(), np.nan).astype(np.float32)
+            filled, _ = complete_surround(wide, c, confidence[b].cpu().numpy(), rig, self.completion)
+            out.append(torch.from_numpy(filled))
+        return torch.stack(out).to(centre.device)
 
     def __call__(self, batch, generator):
         side = self.upstream["rgbd-shg-sidenet"]
         tele = batch["tele_mask"]
+        source = self._source(generator)
         with torch.no_grad():
-            if self.cfg.stereo_source == "learned":
-                sm = self.upstream["mt-tw-smnet"](batch["wide"], batch["tele_w"], run_sm=True, run_side=False).sm.disparity
+            if source == "learned":
+                out = self.upstream["mt-tw-smnet"](batch["wide"], batch["tele_w"], run_sm=True, run_side=False).sm
+                sm, sm_conf = out.disparity, out.confidence
                 centre, centre_valid = sm, tele
             else:
                 sm = batch["completion"]
@@ -104,7 +135,8 @@ class FusionTask(Task):
             if getattr(side.cfg, "validity_channel", False):
                 kwargs["valid"] = valid
             if getattr(side.cfg, "prior_channel", False):
-                kwargs["prior"] = batch["completion"].unsqueeze(1)
+                prior = self._completion_of(centre, sm_conf, batch) if source == "learned" else batch["completion"]
+                kwargs["prior"] = prior.unsqueeze(1)
             rgbd = side(batch["wide"], **kwargs).disparity
         image = batch["wide"] if self.net.cfg.image_channel else None
         return StepOutput(self.net(rgbd.unsqueeze(1), sm.unsqueeze(1), image=image))

@@ -23,6 +23,7 @@ from tqdm import tqdm
 
 from app.inference.model_store import Preprocessing, load_network, save_model
 from app.inference.registry import latest_versions
+from app.nets.efficientnet_lite import PRETRAINED_SOURCE
 from app.nets.registry import build_network, network_config
 from app.training import losses
 from app.training.config import TrainConfig
@@ -68,6 +69,7 @@ class PreparedDataset:
                 "sgbm_valid": torch.from_numpy(np.isfinite(sgbm)),
                 "completion": torch.from_numpy(np.nan_to_num(z["completion"], nan=0.0).astype(np.float32)),
                 "tele_mask": torch.from_numpy(tele_mask),
+                "tele_rect": torch.tensor([x0, y0, x1, y1], dtype=torch.int64),
             }
         return self._cache[i]
 
@@ -134,8 +136,8 @@ def validate(task, data: PreparedDataset, device: torch.device, seed: int) -> di
 
 def _reads_completion(cfg: TrainConfig, net_cfg: dict) -> bool:
     """Whether the network is fed the classical completion (its prior channel, or SHG-Fusion's stereo
-    input with the classical source), so its manifest must record the completion settings."""
-    return bool(net_cfg.get("prior_channel")) or (cfg.architecture == "shg-fusion" and cfg.stereo_source == "classical")
+    input with the classical or mixed source), so its manifest must record the completion settings."""
+    return bool(net_cfg.get("prior_channel")) or (cfg.architecture == "shg-fusion" and cfg.stereo_source != "learned")
 
 
 def _load_upstream(cfg: TrainConfig, device: torch.device) -> dict[str, torch.nn.Module]:
@@ -163,7 +165,10 @@ def train(cfg: TrainConfig, resume: bool = False, max_minutes: float | None = No
     net_cfg = network_config(cfg.architecture, cfg.profile).to_dict()
     net_cfg.update(cfg.overrides)
     torch.manual_seed(cfg.seed)
-    net = build_network(cfg.architecture, net_cfg).to(device).train()
+    net = build_network(cfg.architecture, net_cfg)
+    if cfg.init == "imagenet":
+        net.init_pretrained()
+    net = net.to(device).train()
     maxdisp, multiple = int(net.cfg.maxdisp), int(net.cfg.input_multiple)
     train_data = PreparedDataset(Path(d.cache_dir), "train", d.n_train, maxdisp)
     val_data = PreparedDataset(Path(d.cache_dir), "val", d.n_val, maxdisp)
@@ -201,6 +206,7 @@ def train(cfg: TrainConfig, resume: bool = False, max_minutes: float | None = No
                                      "(app.synth.split_seeds)",
                              "steps": step, "batch_size": cfg.batch_size, "lr": cfg.lr, "loss": cfg.loss.kind,
                              "sparse_source": cfg.sparse_source, "seed": cfg.seed,
+                             "init": PRETRAINED_SOURCE if cfg.init == "imagenet" else "random",
                              "command": f"python -m app train --config {config_path or '<config.yaml>'} --resume",
                              "hardware": f"{platform.machine()} {device.type}, {cfg.threads} threads",
                              "train_minutes": round(elapsed / 60, 1)},

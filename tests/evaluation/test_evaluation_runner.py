@@ -11,14 +11,21 @@ from app.inference.registry import latest_versions
 def test_evaluate_reports_baselines_and_modes_and_writes_cards(tiny_store, tmp_path, capsys):
     store = tmp_path / "store"
     shutil.copytree(tiny_store, store)
-    out = tmp_path / "eval.json"
-    assert main(["evaluate", "--dataset", "synth-test", "--n", "2", "--hw", "64x192", "--modes", "prop,full",
-                 "--store", str(store), "--json", str(out), "--write-cards"]) == 0
+    out, md = tmp_path / "eval.json", tmp_path / "eval.md"
+    assert main(["evaluate", "--dataset", "synth-test", "--dataset", "synth-val", "--n", "2", "--hw", "64x192",
+                 "--modes", "prop,full", "--store", str(store), "--json", str(out), "--markdown", str(md),
+                 "--write-cards"]) == 0
     table = capsys.readouterr().out
     assert "| synth-test | sgbm+rowfill |" in table and "| synth-test | full/learned |" in table
     rows = json.loads(out.read_text())
+    report = md.read_text()
+    # one table per dataset, headed by the command that reproduces it
+    assert "## synth-test (2 samples)" in report and "## synth-val (2 samples)" in report
+    assert "python -m app evaluate --dataset synth-test --dataset synth-val" in report
+    assert report.count("| synth-val | full/learned |") == 1
     methods = {r["method"] for r in rows}
     assert {"sgbm+rowfill", "sgbm-w", "prop/classical", "prop/learned", "full/learned", "full/classical"} <= methods
+    assert {r["dataset"] for r in rows} == {"synth-test", "synth-val"}
     for r in rows:
         assert r["samples"] == 2 and 0 <= r["d1_all"] <= 100
     # sgbm-w has no estimate outside the tele FOV: its surround is all wrong by construction

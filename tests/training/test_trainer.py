@@ -3,13 +3,17 @@
 from dataclasses import replace
 from pathlib import Path
 
+import numpy as np
 import pytest
 import torch
 from safetensors.torch import load_file
 
 from app.inference.registry import ModelRegistry, latest_versions
+from app.nets.registry import build_network
 from app.training.config import DataConfig, LossConfig, TrainConfig, load_train_config
-from app.training.trainer import batch_indices, lr_at, train
+from app.training.prepared import prepare_split
+from app.training.tasks import FusionTask
+from app.training.trainer import PreparedDataset, batch_indices, lr_at, train
 
 DATA = DataConfig(cache_dir="", families=("street", "indoor"), hw=(64, 128), n_train=4, n_val=2)
 
@@ -68,6 +72,40 @@ def test_fusion_trains_on_frozen_upstream_models(tmp_path, cache):
     # the classical variant needs only the RGBD model upstream
     train(_cfg(tmp_path, cache, "shg-fusion", "fusion-classical", steps=2, stereo_source="classical",
                upstream={"rgbd-shg-sidenet": "rgbd-shg-sidenet"}))
+    # 'mixed' serves both sources: the classical completion is recorded for the stereo=classical path
+    train(_cfg(tmp_path, cache, "shg-fusion", "fusion-mixed", steps=4, stereo_source="mixed",
+               upstream={"mt-tw-smnet": "mt-tw-smnet", "rgbd-shg-sidenet": "rgbd-shg-sidenet"}))
+    assert latest_versions(tmp_path / "store")["shg-fusion"].exists()
+
+
+def test_fusion_task_feeds_rgbd_the_completion_of_the_learned_centre(tmp_path, cache):
+    """With stereo=learned the pipeline gives RGBD-SHG-SIDENet the classical completion of MT-TW-SMNet's
+    centre as its prior; training must do the same, not reuse SGBM's completion from the cache."""
+    cfg = _cfg(tmp_path, cache, "shg-fusion", "probe", steps=1, stereo_source="learned")
+    d = cfg.data
+    prepare_split(Path(d.cache_dir), "train", d.n_train, d.families, d.hw, d.zoom)
+    rgbd = build_network("rgbd-shg-sidenet", "tiny")
+    assert rgbd.cfg.prior_channel
+    seen = {}
+
+    def spy(image, sparse=None, valid=None, prior=None):
+        seen["prior"] = prior
+        return rgbd(image, sparse, valid, prior)
+
+    spy.cfg = rgbd.cfg
+    mt = build_network("mt-tw-smnet", "tiny").eval()
+    task = FusionTask(cfg, build_network("shg-fusion", "tiny"), {"mt-tw-smnet": mt, "rgbd-shg-sidenet": spy})
+    data = PreparedDataset(Path(cfg.data.cache_dir), "train", cfg.data.n_train, 16)
+    batch = data.batch(np.arange(2), torch.device("cpu"))
+    task(batch, torch.Generator().manual_seed(0))
+    prior = seen["prior"][:, 0]
+    assert prior.shape == batch["completion"].shape and torch.isfinite(prior).all()
+    assert not torch.allclose(prior, batch["completion"])
+    # inside the tele FOV the completion keeps the centre: MT-TW-SMNet's own estimate
+    with torch.no_grad():
+        sm = mt(batch["wide"], batch["tele_w"], run_sm=True, run_side=False).sm.disparity
+    tele = batch["tele_mask"]
+    assert torch.allclose(prior[tele], sm[tele], atol=1e-4)
 
 
 def test_data_order_and_schedule_are_functions_of_the_step():
@@ -81,9 +119,18 @@ def test_data_order_and_schedule_are_functions_of_the_step():
 
 
 def test_shipped_configs_load():
-    for path in Path(__file__).resolve().parents[2].glob("configs/train/*.yaml"):
+    paths = list(Path(__file__).resolve().parents[2].glob("configs/train/**/*.yaml"))
+    assert any("ablation" in str(p) for p in paths)
+    for path in paths:
         cfg = load_train_config(path)
         assert cfg.architecture in ("mt-tw-smnet", "rgbd-shg-sidenet", "shg-fusion")
+
+
+def test_unknown_choices_are_refused():
+    with pytest.raises(ValueError, match="init"):
+        TrainConfig(name="x", architecture="rgbd-shg-sidenet", init="imagenet21k")
+    with pytest.raises(ValueError, match="stereo_source"):
+        TrainConfig(name="x", architecture="shg-fusion", stereo_source="both")
 
 
 def test_unknown_config_keys_are_refused(tmp_path):
