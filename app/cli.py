@@ -237,7 +237,7 @@ def _add_pair_args(p: argparse.ArgumentParser) -> None:
     p.add_argument("--tele", help="tele image (PNG or JPEG)")
     p.add_argument("--mode", default=DEFAULT_MODE, choices=sorted(FUSION_MODES))
     p.add_argument("--stereo", default="auto", choices=["auto", "learned", "classical"],
-                   help="auto: learned when the mode's models are in the store, else classical")
+                   help="auto: classical when the mode can run with it, else learned")
     p.add_argument("--zoom", type=float, default=2.0)
     p.add_argument("--tele-rect", type=_rect, default=None, help="x0,y0,x1,y1 of the tele FOV in wide pixels")
     p.add_argument("--store", type=Path, default=DEFAULT_STORE, help="model store folder")

@@ -48,6 +48,10 @@ class Settings(BaseSettings):
                             description="Limit on the pixels an image declares in its header, checked "
                                         "before it is decoded.")
     default_mode: str = Field(DEFAULT_MODE, description="Fusion mode of requests that do not name one.")
+    default_stereo: Literal["classical", "learned"] = Field(
+        "classical", description="Stereo source of requests that do not name one, when the mode can run with it "
+                                 "(else the other one). classical: SGBM measures better than the shipped lite "
+                                 "MT-TW-SMNet (docs/models.md).")
     start_method: Literal["spawn", "forkserver", "fork"] = Field(
         "spawn", description="multiprocessing start method of the workers (spawn: no inherited torch state).")
     warmup: bool = Field(True, description="Each worker runs every available mode once before it is ready.")

@@ -83,6 +83,32 @@ def format_table(rows: list[dict]) -> str:
     return "\n".join(lines)
 
 
+def paper_findings(rows: list[dict], stereo: str = "learned") -> list[str]:
+    """The paper's findings (issue: trained models, target 1) checked on one dataset's rows, with the models'
+    own stereo source; one line per finding with the numbers, or nothing when a mode is missing."""
+    by = {r["method"]: r for r in rows}
+    need = [f"{m}/{stereo}" for m in ("sm", "side", "rgbd", "full")]
+    if any(k not in by for k in need):
+        return []
+    sm, side, rgbd, full = (by[k] for k in need)
+    modes = {k: r for k, r in by.items() if k.endswith(f"/{stereo}")}
+    best = min(modes, key=lambda k: modes[k]["d1_all"])
+
+    def line(ok: bool, text: str) -> str:
+        return f"- {'holds' if ok else '**does not hold**'}: {text}"
+
+    return [
+        line(sm["d1_cen"] < side["d1_cen"], f"in the centre `sm` beats `side` ({sm['d1_cen']:.1f} vs {side['d1_cen']:.1f} % D1)"),
+        line(side["d1_sur"] < sm["d1_sur"] and rgbd["d1_sur"] < sm["d1_sur"],
+             f"in the surround `side` and `rgbd` beat `sm` ({side['d1_sur']:.1f} and {rgbd['d1_sur']:.1f} vs "
+             f"{sm['d1_sur']:.1f} %)"),
+        line(best == f"full/{stereo}", f"`full` has the lowest D1-all of the modes (lowest: `{best}`, "
+                                       f"{modes[best]['d1_all']:.1f} %; `full` {full['d1_all']:.1f} %)"),
+        line(full["d1_all"] <= 0.8 * sm["d1_all"], f"`full` D1-all <= 0.8 x `sm` ({full['d1_all']:.1f} vs "
+                                                   f"0.8 x {sm['d1_all']:.1f} = {0.8 * sm['d1_all']:.1f} %)"),
+    ]
+
+
 def format_report(rows: list[dict], command: str) -> str:
     """The tables as the paper lays out its Tables I-VI: one table per dataset, one row per method, D1 and
     EPE over all pixels, the centre (tele FOV) and the surround, with the command that measured them."""
@@ -93,6 +119,9 @@ def format_report(rows: list[dict], command: str) -> str:
     for dataset in dict.fromkeys(r["dataset"] for r in rows):
         mine = [r for r in rows if r["dataset"] == dataset]
         parts += [f"## {dataset} ({mine[0]['samples']} samples)", "", format_table(mine), ""]
+        findings = paper_findings(mine)
+        if findings:
+            parts += ["The paper's findings (stereo=learned, as in the paper):", "", *findings, ""]
     return "\n".join(parts)
 
 

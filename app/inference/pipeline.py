@@ -65,8 +65,10 @@ class Pipeline:
     """Runs fusion modes with the models of a registry. Stateless between requests."""
 
     def __init__(self, registry: ModelRegistry, classical: SgbmConfig | None = None,
-                 surround: CompletionConfig | None = None, seam: SeamConfig | None = None) -> None:
+                 surround: CompletionConfig | None = None, seam: SeamConfig | None = None,
+                 preferred_stereo: StereoSource | str = StereoSource.classical) -> None:
         self.registry = registry
+        self.preferred_stereo = StereoSource(preferred_stereo)
         self.classical = classical or SgbmConfig()
         self.surround = surround or CompletionConfig()
         self.seam = seam or SeamConfig()
@@ -89,9 +91,16 @@ class Pipeline:
                        f"{'is' if len(missing) == 1 else 'are'} not in the model store{hint}")
 
     def default_stereo(self, mode: str) -> StereoSource:
-        """learned when the mode's learned models are all loaded, else classical."""
-        ok, _ = self.availability(mode, StereoSource.learned)
-        return StereoSource.learned if ok else StereoSource.classical
+        """The stereo source of a request that names none: ``preferred_stereo`` when the mode can run with it,
+        else the other source when that can run, else ``preferred_stereo`` (whose error names what is missing).
+
+        The default preference is classical: SGBM measures better inside the tele FOV than the shipped lite
+        MT-TW-SMNet (docs/models.md), so loading that model must not silently make answers worse."""
+        other = next(s for s in StereoSource if s != self.preferred_stereo)
+        for source in (self.preferred_stereo, other):
+            if self.availability(mode, source)[0]:
+                return source
+        return self.preferred_stereo
 
     def check(self, mode: str, stereo: StereoSource | str) -> None:
         ok, reason = self.availability(mode, stereo)

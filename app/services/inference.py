@@ -134,7 +134,7 @@ class InferenceService:
         self.registry = registry
         self.runner = runner
         # Used only to answer availability questions here; the workers hold their own pipelines.
-        self._pipeline = Pipeline(registry)
+        self._pipeline = Pipeline(registry, preferred_stereo=settings.default_stereo)
         self._default_mode = settings.default_mode
 
     # -- modes and models ------------------------------------------------------------------------
@@ -143,8 +143,8 @@ class InferenceService:
         return self._default_mode
 
     def resolve(self, mode: str | None, stereo: str | None) -> tuple[str, str]:
-        """The mode (service default if None) and stereo source (learned when the mode's learned models
-        are loaded, else classical, if None); raises InvalidInput or ModelUnavailable."""
+        """The mode (service default if None) and stereo source (``settings.default_stereo`` when the mode can
+        run with it, else the other, if None); raises InvalidInput or ModelUnavailable."""
         mode = mode or self._default_mode
         if mode not in FUSION_MODES:
             raise InvalidInput(f"unknown mode {mode!r}; choose one of {', '.join(FUSION_MODES)}")

@@ -23,7 +23,7 @@ async def test_fusion_modes_with_every_model(tiny):
         fm = FUSION_MODES[m["name"]]
         assert m["available"] is True and m["reason"] is None
         assert m["description"] == fm.description and m["paper_row"] == fm.paper_row
-        assert m["models"] == list(fm.models_learned)  # learned is the default when loaded
+        assert m["models"] == list(fm.models_classical)  # classical is the default source when it can run
         assert m["stereo"]["learned"] == {"available": True, "reason": None, "models": list(fm.models_learned)}
         assert m["stereo"]["classical"]["available"] is True
 

@@ -12,6 +12,7 @@ import pytest
 
 from app.formats import decode_kitti_png, decode_pfm
 from app.inference.modes import FUSION_MODES, StereoSource
+from conftest import running_app
 from helpers import assert_problem, files
 
 pytestmark = pytest.mark.anyio
@@ -153,9 +154,22 @@ async def test_headers(tiny, pair):
     assert len(r1.headers["x-request-id"]) == 32 and r2.headers["x-request-id"] != "bad id with spaces"
 
 
-async def test_default_stereo_is_learned_when_loaded(tiny, pair):
+async def test_default_stereo_is_classical_then_learned(tiny, empty, pair):
+    # both sources can run sm: the configured preference (classical by default) wins
     r = await tiny.post("/v1/disparity?mode=sm", files=files(pair))
-    assert r.status_code == 200 and r.headers["x-stereo-source"] == "learned"
+    assert r.status_code == 200 and r.headers["x-stereo-source"] == "classical"
+    # side needs MT-TW-SMNet with either source, and an empty store cannot run it: 409 naming the model
+    r = await empty.post("/v1/disparity?mode=side", files=files(pair))
+    assert r.status_code == 409 and "mt-tw-smnet" in r.json()["detail"]
+
+
+async def test_default_stereo_setting_prefers_learned(tiny_store, pair):
+    async with running_app(model_store=tiny_store, workers=1, queue_size=4, default_stereo="learned") as (_, client):
+        r = await client.post("/v1/disparity?mode=sm", files=files(pair))
+        assert r.status_code == 200 and r.headers["x-stereo-source"] == "learned"
+        # the catalogue's models are those of the preferred source
+        modes = {m["name"]: m for m in (await client.get("/v1/fusion-modes")).json()["modes"]}
+        assert modes["full"]["models"] == list(FUSION_MODES["full"].models_learned)
 
 
 async def test_jpeg_inputs_and_explicit_tele_rect(tiny, pair):

@@ -35,3 +35,19 @@ def test_evaluate_reports_baselines_and_modes_and_writes_cards(tiny_store, tmp_p
     assert {"full/learned", "full/classical", "sgbm+rowfill"} <= {r["method"] for r in ev}
     assert m.metrics["evaluation_command"].startswith("python -m app evaluate")
     assert "full/learned" in (latest_versions(store)["shg-fusion"] / "MODEL_CARD.md").read_text()
+
+
+def test_paper_findings_are_checked_with_their_numbers():
+    from app.evaluation.runner import paper_findings
+
+    def row(method, d1_all, d1_cen, d1_sur):
+        return {"method": method, "d1_all": d1_all, "d1_cen": d1_cen, "d1_sur": d1_sur}
+
+    rows = [row("sm/learned", 50, 10, 60), row("side/learned", 40, 30, 45), row("rgbd/learned", 35, 12, 40),
+            row("full/learned", 30, 9, 37), row("prop/classical", 20, 5, 25)]
+    lines = paper_findings(rows)
+    assert len(lines) == 4 and all(line.startswith("- holds") for line in lines)
+    rows[3] = row("full/learned", 45, 9, 50)  # worse than rgbd, and above 0.8 x sm = 40
+    lines = paper_findings(rows)
+    assert "does not hold" in lines[2] and "`rgbd/learned`" in lines[2] and "does not hold" in lines[3]
+    assert paper_findings(rows[:2]) == []  # a missing mode: nothing to check
