@@ -70,6 +70,7 @@ def _run_pipeline(args):
     try:
         rig = TeleWideRig.for_images(wide.shape[:2], tele.shape[:2], args.zoom, args.tele_rect)
         pipeline = _pipeline(args.store)
+        args.mode = args.mode or pipeline.default_mode()
         stereo = pipeline.default_stereo(args.mode) if args.stereo == "auto" else args.stereo
         result = pipeline.run(PipelineRequest(wide, tele, rig, args.mode, stereo))
     except TeleWideError as exc:
@@ -235,7 +236,8 @@ def _add_pair_args(p: argparse.ArgumentParser) -> None:
     from app.inference.modes import DEFAULT_MODE, FUSION_MODES
 
     p.add_argument("--tele", help="tele image (PNG or JPEG)")
-    p.add_argument("--mode", default=DEFAULT_MODE, choices=sorted(FUSION_MODES))
+    p.add_argument("--mode", default=None, choices=sorted(FUSION_MODES),
+                   help=f"default {DEFAULT_MODE} when its models are in the store, else prop")
     p.add_argument("--stereo", default="auto", choices=["auto", "learned", "classical"],
                    help="auto: classical when the mode can run with it, else learned")
     p.add_argument("--zoom", type=float, default=2.0)

@@ -47,7 +47,8 @@ class Settings(BaseSettings):
     max_pixels: int = Field(4096 * 4096, ge=64 * 64,
                             description="Limit on the pixels an image declares in its header, checked "
                                         "before it is decoded.")
-    default_mode: str = Field(DEFAULT_MODE, description="Fusion mode of requests that do not name one.")
+    default_mode: str = Field(DEFAULT_MODE, description="Fusion mode of requests that do not name one; when the "
+                                                        "loaded models cannot run it, prop (needs no model).")
     default_stereo: Literal["classical", "learned"] = Field(
         "classical", description="Stereo source of requests that do not name one, when the mode can run with it "
                                  "(else the other one). classical: SGBM measures better than the shipped lite "

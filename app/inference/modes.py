@@ -11,9 +11,11 @@ class StereoSource(str, Enum):
     classical = "classical"  # OpenCV StereoSGBM at tele resolution, T convention
 
 
-# The mode a request gets when it names none. `prop` needs no trained model with stereo=classical and is
-# the best-measured mode on real photographs until a learned mode beats it (see README, accuracy).
-DEFAULT_MODE = "prop"
+# The mode a request gets when it names none: `full`, the best-measured mode on the real photograph we can
+# score (Middlebury Motorcycle; README, accuracy), when its models are loaded; otherwise `prop`, which needs
+# no trained model with stereo=classical and is the best-measured mode on the synthetic test split.
+DEFAULT_MODE = "full"
+FALLBACK_MODE = "prop"
 
 # Model names as they appear in model_store/ and in the X-Models header.
 MT_TW_SMNET = "mt-tw-smnet"

@@ -23,7 +23,8 @@ from app.fusion.sparse import sample_sparse
 from app.fusion.decision import Source
 from app.fusion.surround import CompletionConfig, complete_surround
 from app.geometry import TeleWideRig
-from app.inference.modes import FUSION_MODES, MT_TW_SMNET, RGBD_SIDENET, SHG_FUSION, StereoSource
+from app.inference.modes import (DEFAULT_MODE, FALLBACK_MODE, FUSION_MODES, MT_TW_SMNET, RGBD_SIDENET, SHG_FUSION,
+                                 StereoSource)
 from app.inference.predictor import MapEstimate
 from app.inference.registry import ModelRegistry
 
@@ -89,6 +90,11 @@ class Pipeline:
         hint = f"; modes that work with the loaded models: {', '.join(alternatives)}" if alternatives else ""
         return False, (f"mode {mode!r} with stereo={stereo.value} needs model(s) {', '.join(missing)}, which "
                        f"{'is' if len(missing) == 1 else 'are'} not in the model store{hint}")
+
+    def default_mode(self, preferred: str = DEFAULT_MODE) -> str:
+        """``preferred`` when some stereo source can run it with the loaded models, else ``FALLBACK_MODE``
+        (``prop``, which always can with stereo=classical)."""
+        return preferred if any(self.availability(preferred, s)[0] for s in StereoSource) else FALLBACK_MODE
 
     def default_stereo(self, mode: str) -> StereoSource:
         """The stereo source of a request that names none: ``preferred_stereo`` when the mode can run with it,

@@ -11,6 +11,7 @@ The worker or replica then decodes, runs and encodes (:func:`app.inference.jobs.
 
 from __future__ import annotations
 
+import logging
 import math
 from dataclasses import dataclass
 from typing import Any, Protocol
@@ -23,6 +24,8 @@ from app.inference.modes import FUSION_MODES, StereoSource
 from app.inference.registry import ModelCard, ModelRegistry
 from app.inference.worker_pool import PoolOutcome, PoolStatus
 from app.settings import Settings
+
+log = logging.getLogger(__name__)
 
 MAP_FORMATS = ("png16", "npy", "pfm", "color")
 DISPARITY_FORMATS = MAP_FORMATS + (SUMMARY_FORMAT,)
@@ -135,7 +138,11 @@ class InferenceService:
         self.runner = runner
         # Used only to answer availability questions here; the workers hold their own pipelines.
         self._pipeline = Pipeline(registry, preferred_stereo=settings.default_stereo)
-        self._default_mode = settings.default_mode
+        # full when its models loaded, else prop: a store without weights still answers mode-less requests
+        self._default_mode = self._pipeline.default_mode(settings.default_mode)
+        if self._default_mode != settings.default_mode:
+            log.warning("default mode %r cannot run with the loaded models; using %r", settings.default_mode,
+                        self._default_mode)
 
     # -- modes and models ------------------------------------------------------------------------
     @property

@@ -17,7 +17,7 @@ async def test_fusion_modes_with_every_model(tiny):
     r = await tiny.get("/v1/fusion-modes")
     assert r.status_code == 200
     body = r.json()
-    assert body["default"] == "prop"
+    assert body["default"] == "full"  # every model is loaded
     assert [m["name"] for m in body["modes"]] == list(FUSION_MODES)
     for m in body["modes"]:
         fm = FUSION_MODES[m["name"]]
@@ -72,7 +72,7 @@ async def test_empty_store_classical_runs_and_others_409(empty, pair, mode):
 async def test_empty_store_default_stereo_is_classical(empty, pair):
     r = await empty.post("/v1/disparity?mode=sm&format=json", files=files(pair))
     assert r.status_code == 200 and r.headers["x-stereo-source"] == "classical"
-    r = await empty.post("/v1/disparity", files=files(pair))  # the default mode, prop
+    r = await empty.post("/v1/disparity", files=files(pair))  # full cannot run without models: prop
     assert r.status_code == 200 and r.headers["x-fusion-mode"] == "prop"
 
 

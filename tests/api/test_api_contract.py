@@ -84,4 +84,4 @@ def test_settings_defaults_serve_the_shipped_store():
 
     s = Settings()
     assert s.model_store == Path(__file__).resolve().parents[2] / "model_store"
-    assert s.default_mode == "prop" and s.workers * s.threads_per_worker == 2 and s.start_method == "spawn"
+    assert s.default_mode == "full" and s.default_stereo == "classical" and s.workers * s.threads_per_worker == 2 and s.start_method == "spawn"

@@ -85,6 +85,7 @@ def test_missing_model_names_the_model_and_what_works(empty_store, request_of):
         p.run(request_of("ds", "classical"))
     assert "prop (stereo=classical)" in str(exc.value)
     assert p.default_stereo("prop") == StereoSource.classical
+    assert p.default_mode() == "prop"  # full needs models an empty store lacks
     assert np.isfinite(p.run(request_of("prop", "classical")).disparity).all()
 
 
@@ -128,3 +129,8 @@ def test_a_prior_channel_gets_the_completion_settings_it_was_trained_with(tiny_s
     seen.clear()
     pipe.run(request_of("prop", "classical"))
     assert seen == [CompletionConfig()]
+
+
+def test_default_mode_is_full_when_its_models_load(pipeline):
+    assert pipeline.default_mode() == "full"
+    assert pipeline.default_mode("sm") == "sm"
