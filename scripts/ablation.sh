@@ -6,7 +6,7 @@
 set -euo pipefail
 cd "$(dirname "$0")/.."
 PY=${PY:-.venv/bin/python}
-ARMS=${ARMS:-"conv_gt lite0_imagenet_gt conv_sgbm lite0_imagenet_sgbm"}
+ARMS=${ARMS:-"conv_gt lite0_imagenet_gt conv_sgbm lite0_imagenet_sgbm lite0_imagenet_direct"}
 for arm in $ARMS; do
   "$PY" -m app train --config "configs/train/ablation/rgbd_$arm.yaml" --resume
 done

@@ -317,7 +317,7 @@ function updateModeInfo() {
   }
   sel.value = [...sel.options].some((o) => o.value === keep && !o.disabled) ? keep : "";
   $("stereo-desc").textContent = reasons.length ? `Not with this mode: ${reasons.join("; ")}.` :
-    "auto: learned when the mode's models are loaded, else classical (OpenCV SGBM, no model).";
+    "auto: classical (OpenCV SGBM, no model) when the mode can run with it, else learned (MT-TW-SMNet).";
 }
 
 // The server's reasons name the missing models, then list the modes that do work; that list is the

@@ -132,7 +132,13 @@ def test_motorcycle_pair_with_a_half_size_tele(demo: Demo) -> None:
 @pytest.mark.parametrize("mode", ["sm", "side", "ds", "ds_fgs", "prop", "rgbd", "rgbd_ds", "shg", "full"])
 def test_every_mode_runs_from_the_page(demo: Demo, mode: str) -> None:
     demo.open()
-    demo.choose(mode=mode)  # stereo auto: learned, the tiny store has every model
+    # stereo auto: the service prefers classical where the mode can run with it (side, ds, ds_fgs need
+    # MT-TW-SMNet either way, and report classical too); then learned, chosen explicitly
+    demo.choose(mode=mode)
+    demo.run_example("motorcycle")
+    info = demo.page.locator("#run-info").text_content()
+    assert f"Mode{mode}" in info.replace(" ", "") and "classical" in info
+    demo.choose(mode=mode, stereo="learned")
     demo.run_example("motorcycle")
     info = demo.page.locator("#run-info").text_content()
     assert f"Mode{mode}" in info.replace(" ", "") and "learned" in info
