@@ -32,7 +32,7 @@ for p in (REPO, REPO / "benchmarks"):
     if str(p) not in sys.path:  # run as a script from anywhere
         sys.path.insert(0, str(p))
 
-from service_bench import free_port, load, pct, png, textured_pair, wait_ready
+from service_bench import free_port, load, pct, png, stop, textured_pair, wait_ready
 
 APP = "tele-wide"
 _TICK_S = 1 / os.sysconf("SC_CLK_TCK")
@@ -268,11 +268,7 @@ def main(argv: list[str] | None = None) -> int:
                     asyncio.run(load(base, url, body, 2 * n, n))  # warm connections and every replica
                 rows += measure(hosts, n, url, body, levels, per_level)
             finally:
-                proc.terminate()
-                try:
-                    proc.wait(60)
-                except subprocess.TimeoutExpired:
-                    proc.kill()
+                stop(proc)
     finally:
         from ray import serve
 

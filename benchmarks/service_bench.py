@@ -171,6 +171,15 @@ async def load(base: str, url: str, body: dict, n: int, concurrency: int, on_don
     return latencies, statuses, wall
 
 
+def stop(proc: subprocess.Popen) -> None:
+    """Terminate a server process, killing it if it does not exit within a minute."""
+    proc.terminate()
+    try:
+        proc.wait(60)
+    except subprocess.TimeoutExpired:
+        proc.kill()
+
+
 def wait_ready(base: str, proc: subprocess.Popen, timeout_s: float = 300) -> float:
     import httpx
 
@@ -259,11 +268,7 @@ def main(argv: list[str] | None = None) -> int:
             print(f"  mean RSS first half {statistics.mean(first_half):.0f} MiB, second half "
                   f"{statistics.mean(second_half):.0f} MiB, growth {statistics.mean(second_half) - statistics.mean(first_half):+.0f} MiB")
     finally:
-        proc.terminate()
-        try:
-            proc.wait(60)
-        except subprocess.TimeoutExpired:
-            proc.kill()
+        stop(proc)
     return 0
 
 

@@ -165,8 +165,10 @@ def train(cfg: TrainConfig, resume: bool = False, max_minutes: float | None = No
     net_cfg = network_config(cfg.architecture, cfg.profile).to_dict()
     net_cfg.update(cfg.overrides)
     torch.manual_seed(cfg.seed)
+    ckpt = run / "last.pt"
+    resuming = resume and ckpt.exists()
     net = build_network(cfg.architecture, net_cfg)
-    if cfg.init == "imagenet":
+    if cfg.init == "imagenet" and not resuming:  # a checkpoint holds the encoder's trained weights
         net.init_pretrained()
     net = net.to(device).train()
     maxdisp, multiple = int(net.cfg.maxdisp), int(net.cfg.input_multiple)
@@ -176,8 +178,7 @@ def train(cfg: TrainConfig, resume: bool = False, max_minutes: float | None = No
     opt = torch.optim.AdamW(net.parameters(), lr=cfg.lr, weight_decay=cfg.weight_decay)
 
     step, best, elapsed = 0, {"val_d1": float("inf")}, 0.0
-    ckpt = run / "last.pt"
-    if resume and ckpt.exists():
+    if resuming:
         state = torch.load(ckpt, map_location=device, weights_only=True)
         net.load_state_dict(state["model"])
         opt.load_state_dict(state["optim"])

@@ -67,20 +67,18 @@ class Demo:
     def wait_idle(self) -> None:
         self.page.wait_for_function("!document.body.classList.contains('is-busy')", timeout=RUN_TIMEOUT_MS)
 
-    def click_image(self, selector: str, x: float, y: float, size: tuple[int, int]) -> None:
-        """Click wide pixel (x, y) on an element that shows the whole (W, H) image."""
+    def _page_point(self, selector: str, x: float, y: float, size: tuple[int, int]) -> tuple[float, float]:
+        """Page coordinates of the centre of wide pixel (x, y) on an element showing the whole (W, H) image."""
         el = self.page.locator(selector)
         el.scroll_into_view_if_needed()
         box = el.bounding_box()
-        self.page.mouse.click(box["x"] + (x + 0.5) / size[0] * box["width"],
-                              box["y"] + (y + 0.5) / size[1] * box["height"])
+        return box["x"] + (x + 0.5) / size[0] * box["width"], box["y"] + (y + 0.5) / size[1] * box["height"]
+
+    def click_image(self, selector: str, x: float, y: float, size: tuple[int, int]) -> None:
+        self.page.mouse.click(*self._page_point(selector, x, y, size))
 
     def hover_image(self, selector: str, x: float, y: float, size: tuple[int, int]) -> str:
-        el = self.page.locator(selector)
-        el.scroll_into_view_if_needed()
-        box = el.bounding_box()
-        self.page.mouse.move(box["x"] + (x + 0.5) / size[0] * box["width"],
-                             box["y"] + (y + 0.5) / size[1] * box["height"])
+        self.page.mouse.move(*self._page_point(selector, x, y, size))
         return self.page.locator("#readout").text_content()
 
     def shot(self, step: str, full_page: bool = True, selector: str | None = None) -> Path:
