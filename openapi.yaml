@@ -64,10 +64,12 @@ paths:
           - $ref: '#/components/schemas/MapFormat'
           - type: 'null'
           description: png16 (default for disparity; refused for depth and confidence, whose values it cannot hold),
-            npy (default for depth and confidence), pfm, color, or json.
+            npy (default for depth and confidence), npz (the map and the confidence as float32 arrays in one archive,
+            for np.load), pfm, color, or json.
           title: Format
         description: png16 (default for disparity; refused for depth and confidence, whose values it cannot hold),
-          npy (default for depth and confidence), pfm, color, or json.
+          npy (default for depth and confidence), npz (the map and the confidence as float32 arrays in one archive,
+          for np.load), pfm, color, or json.
       - name: output
         in: query
         required: false
@@ -114,7 +116,8 @@ paths:
       responses:
         '200':
           description: 'The map: png16 = KITTI 16-bit PNG (disparity x 256, 0 = invalid), npy = float32 (NaN = invalid),
-            pfm, color = inferno PNG, or json = summary'
+            npz = the map and its confidence (float32 arrays named after the output, plus confidence), pfm, color
+            = inferno PNG, or json = summary'
           headers:
             X-Request-ID:
               description: 'The request''s id: the client''s X-Request-ID if it sent a valid one (1-128 of A-Z a-z
@@ -147,6 +150,10 @@ paths:
                 type: string
                 format: binary
             application/x-npy:
+              schema:
+                type: string
+                format: binary
+            application/x-npz:
               schema:
                 type: string
                 format: binary
@@ -641,6 +648,7 @@ components:
       enum:
       - png16
       - npy
+      - npz
       - pfm
       - color
       - json

@@ -174,6 +174,22 @@ def cmd_train(args) -> int:
     return 0
 
 
+def cmd_prepare(args) -> int:
+    from app.training.config import load_train_config
+    from app.training.prepared import prepare_data
+
+    prepare_data(load_train_config(args.config), workers=args.workers)
+    return 0
+
+
+def cmd_promote(args) -> int:
+    from app.inference.model_store import promote
+
+    target = promote(args.source, args.store, args.version, args.how, args.notes or "")
+    print(f"promoted {args.source} to {target}")
+    return 0
+
+
 def cmd_openapi(args) -> int:
     from app.api.export_openapi import OPENAPI_PATH, export
 
@@ -293,6 +309,19 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--resume", action="store_true", help="continue exactly from the run folder's last checkpoint")
     p.add_argument("--max-minutes", type=float, default=None, help="stop cleanly (with a checkpoint) after this long")
     p.set_defaults(func=cmd_train)
+
+    p = sub.add_parser("promote", help="copy a trained model version (e.g. an ablation arm's) into the model store")
+    p.add_argument("source", type=Path, help="a version folder, e.g. runs/ablation/ARM/store/NAME/0.0.1")
+    p.add_argument("--version", required=True, help="the version it gets in the store")
+    p.add_argument("--store", type=Path, default=Path("model_store"))
+    p.add_argument("--how", required=True, help="why this one: recorded in training.promoted_from")
+    p.add_argument("--notes", default=None, help="replaces the manifest's notes (shortfalls, selection)")
+    p.set_defaults(func=cmd_promote)
+
+    p = sub.add_parser("prepare", help="write the prepared training samples a train config reads (resumable)")
+    p.add_argument("--config", required=True, type=Path)
+    p.add_argument("--workers", type=int, default=2, help="processes rendering samples in parallel")
+    p.set_defaults(func=cmd_prepare)
 
     p = sub.add_parser("evaluate", help="D1 and EPE of fusion modes and baselines, as the paper reports them")
     p.add_argument("--dataset", action="append", default=None,

@@ -15,6 +15,7 @@ from __future__ import annotations
 
 import io
 import re
+import zipfile
 from pathlib import Path
 from typing import BinaryIO
 
@@ -102,6 +103,25 @@ def decode_npy(data: bytes) -> np.ndarray:
     if arr.ndim != 2 or not np.issubdtype(arr.dtype, np.floating) and not np.issubdtype(arr.dtype, np.integer):
         raise ValueError(f"expected a numeric (H, W) array, got {arr.dtype} with shape {arr.shape}")
     return arr.astype(np.float32)
+
+
+# -- .npz: several maps in one answer ------------------------------------------------------------
+def encode_npz(maps: dict[str, np.ndarray]) -> bytes:
+    """Float32 maps in one ``.npz`` (what ``np.load`` reads), one ``<name>.npy`` member each.
+
+    Members are stored, not compressed, with plain (non-zip64) headers, so a browser can read them
+    without a zip library (``app/static/js/npz.js``); the maps are noise-like floats that deflate barely
+    shrinks anyway."""
+    buf = io.BytesIO()
+    with zipfile.ZipFile(buf, "w", zipfile.ZIP_STORED) as z:
+        for name, values in maps.items():
+            z.writestr(f"{name}.npy", encode_npy(values))
+    return buf.getvalue()
+
+
+def decode_npz(data: bytes) -> dict[str, np.ndarray]:
+    with np.load(io.BytesIO(data), allow_pickle=False) as z:
+        return {k: z[k] for k in z.files}
 
 
 # -- PFM ------------------------------------------------------------------------------------------
@@ -226,10 +246,11 @@ def decode_ply(data: bytes) -> tuple[np.ndarray, np.ndarray]:
 
 # -- dispatch by name -----------------------------------------------------------------------------
 MAP_FORMATS = ("png16", "npy", "pfm", "color")
-MEDIA_TYPES = {"png16": "image/png", "npy": "application/x-npy", "pfm": "application/x-pfm",
+BUNDLE_FORMAT = "npz"  # the requested map and the confidence in one answer
+MEDIA_TYPES = {"png16": "image/png", "npy": "application/x-npy", "npz": "application/x-npz", "pfm": "application/x-pfm",
                "color": "image/png", "ply": "application/x-ply", "json": "application/json",
                "jpeg": "image/jpeg", "png": "image/png"}
-EXTENSIONS = {"png16": ".png", "npy": ".npy", "pfm": ".pfm", "color": ".png", "ply": ".ply"}
+EXTENSIONS = {"png16": ".png", "npy": ".npy", "npz": ".npz", "pfm": ".pfm", "color": ".png", "ply": ".ply"}
 
 
 def encode_map(values: np.ndarray, fmt: str) -> bytes:

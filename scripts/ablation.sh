@@ -6,8 +6,11 @@
 set -euo pipefail
 cd "$(dirname "$0")/.."
 PY=${PY:-.venv/bin/python}
-ARMS=${ARMS:-"conv_gt lite0_imagenet_gt conv_sgbm lite0_imagenet_sgbm lite0_imagenet_direct"}
+ARMS=${ARMS:-"conv_gt lite0_imagenet_gt conv_sgbm lite0_imagenet_sgbm lite0_imagenet_direct
+  lite0_imagenet_gt_full lite0_imagenet_sgbm_full lite0_imagenet_gt_full_nolayers lite0_imagenet_gt_full_ideal"}
 for arm in $ARMS; do
+  # the arm's prepared cache first, on both cores (a no-op when it is complete)
+  "$PY" -m app prepare --config "configs/train/ablation/rgbd_$arm.yaml" --workers 2
   "$PY" -m app train --config "configs/train/ablation/rgbd_$arm.yaml" --resume
 done
 for arm in $ARMS; do

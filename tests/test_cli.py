@@ -63,3 +63,14 @@ def test_bokeh_reuses_a_disparity(pair_files, tmp_path, pair):
 def test_module_entry_point_prints_help():
     r = subprocess.run([sys.executable, "-m", "app", "--help"], capture_output=True, text=True, timeout=60)
     assert r.returncode == 0 and "predict" in r.stdout and "serve" in r.stdout
+
+
+def test_prepare_writes_the_cache_a_train_config_reads(tmp_path):
+    cache = tmp_path / "cache"
+    config = tmp_path / "train.yaml"
+    config.write_text(f"name: rgbd-shg-sidenet\narchitecture: rgbd-shg-sidenet\nwork_width: 96\n"
+                      f"data: {{cache_dir: {cache}, families: [street], hw: [32, 96], n_train: 2, n_val: 1}}\n")
+    assert main(["prepare", "--config", str(config), "--workers", "1"]) == 0
+    assert sorted(p.name for p in (cache / "train").glob("*.npz")) == ["000000.npz", "000001.npz"]
+    assert len(list((cache / "val").glob("*.npz"))) == 1
+    assert main(["prepare", "--config", str(config), "--workers", "1"]) == 0  # complete: nothing to do

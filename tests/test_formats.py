@@ -30,6 +30,21 @@ def test_npy_and_pfm_round_trip_exactly(disp, tmp_path):
     assert np.array_equal(formats.read_pfm(tmp_path / "d.pfm"), disp, equal_nan=True)
 
 
+def test_npz_round_trips_and_keeps_the_plain_headers_the_demo_reads(disp):
+    import struct
+    import zipfile
+
+    body = formats.encode_npz({"disparity": disp, "confidence": np.clip(disp / 200, 0, 1)})
+    back = formats.decode_npz(body)
+    assert set(back) == {"disparity", "confidence"}
+    assert np.array_equal(back["disparity"], disp, equal_nan=True)
+    # parseNpz (app/static/js/formats.js) walks the local headers: stored members, sizes in the header, no zip64 marker
+    infos = zipfile.ZipFile(__import__("io").BytesIO(body)).infolist()
+    assert all(i.compress_type == zipfile.ZIP_STORED and not i.flag_bits & 0x08 for i in infos)
+    size = struct.unpack_from("<I", body, 18)[0]
+    assert size == infos[0].file_size != 0xFFFFFFFF
+
+
 def test_pfm_is_stored_bottom_to_top_and_inf_reads_as_nan():
     d = np.array([[1.0, 2.0], [3.0, np.inf]], np.float32)
     data = formats.encode_pfm(d)

@@ -23,6 +23,7 @@ class StereoName(str, Enum):
 class MapFormat(str, Enum):
     png16 = "png16"
     npy = "npy"
+    npz = "npz"
     pfm = "pfm"
     color = "color"
     json = "json"

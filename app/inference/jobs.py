@@ -163,7 +163,7 @@ def summarize(values: np.ndarray, output: str) -> dict[str, Any]:
 
 
 def _disparity(pipeline: Pipeline, job: DisparityJob) -> JobResult:
-    from app.formats import EXTENSIONS, MEDIA_TYPES, encode_map
+    from app.formats import BUNDLE_FORMAT, EXTENSIONS, MEDIA_TYPES, encode_map, encode_npz
     from app.geometry import disparity_to_depth_m
     from app.imaging import decode_image
 
@@ -186,6 +186,11 @@ def _disparity(pipeline: Pipeline, job: DisparityJob) -> JobResult:
         summary = clock("encode", lambda: summarize(values, job.output))
         return JobResult(b"", MEDIA_TYPES["json"], f"{job.output}.json", timings_ms=clock.ms, summary=summary,
                          **meta)
+    if job.format == BUNDLE_FORMAT:  # one request for what a viewer shows: the map and how sure it is
+        maps = {job.output: values} if job.output == "confidence" else {job.output: values,
+                                                                         "confidence": result.confidence}
+        body = clock("encode", lambda: encode_npz(maps))
+        return JobResult(body, MEDIA_TYPES[job.format], f"{job.output}.npz", timings_ms=clock.ms, **meta)
     try:
         body = clock("encode", lambda: encode_map(values, job.format))
     except ValueError as exc:

@@ -15,7 +15,7 @@ from __future__ import annotations
 
 import hashlib
 import json
-from dataclasses import asdict, dataclass, field
+from dataclasses import asdict, dataclass, field, replace
 from pathlib import Path
 from typing import Any
 
@@ -129,6 +129,26 @@ def save_model(store: Path, name: str, version: str, net: torch.nn.Module, archi
                         training=training or {}, metrics=metrics or {}, notes=notes)
     write_manifest(vdir, manifest)
     return vdir
+
+
+def promote(version_dir: Path, store: Path, version: str, how: str, notes: str = "") -> Path:
+    """Copy a trained model version (e.g. an ablation arm's export) into ``store`` as ``version``.
+
+    The weights are copied byte for byte and verified; the manifest keeps its training record and
+    measured metrics, gets the new version, says in ``training.promoted_from`` where it came from and
+    why (``how``), and replaces the notes when ``notes`` is given."""
+    import shutil
+
+    manifest = read_manifest(version_dir)
+    load_network(version_dir, manifest)  # refuses corrupt weights before anything is written
+    target = Path(store) / manifest.name / version
+    if target.exists():
+        raise FileExistsError(f"{target} exists; promote to a new version")
+    target.mkdir(parents=True)
+    shutil.copyfile(version_dir / WEIGHTS_FILE, target / WEIGHTS_FILE)
+    training = dict(manifest.training, promoted_from=f"{version_dir} ({manifest.name} {manifest.version}): {how}")
+    write_manifest(target, replace(manifest, version=version, training=training, notes=notes or manifest.notes))
+    return target
 
 
 def write_manifest(version_dir: Path, manifest: Manifest) -> None:

@@ -16,7 +16,7 @@ import torch
 
 from app.geometry import InputPadder, RigError, TeleWideRig
 from app.geometry.conventions import place_in_wide_frame
-from app.geometry.resample import resize_map
+from app.geometry.work_grid import resize_image, to_work_map, to_work_samples, work_hw, work_scale
 from app.inference.model_store import Manifest
 
 
@@ -52,23 +52,10 @@ class Predictor:
 
     # -- sizes ------------------------------------------------------------------------------------
     def work_hw(self, wide_hw: tuple[int, int]) -> tuple[int, int]:
-        H, W = wide_hw
-        if self.pre.work_width <= 0:
-            return H, W
-        s = self.pre.work_width / W
-        return max(8, round(H * s)), self.pre.work_width
+        return work_hw(wide_hw, self.pre.work_width)
 
     def _scale(self, wide_hw: tuple[int, int]) -> float:
-        return self.work_hw(wide_hw)[1] / wide_hw[1]
-
-    def _image(self, image: np.ndarray, hw: tuple[int, int]) -> np.ndarray:
-        if image.shape[:2] == hw:
-            return image
-        interp = cv2.INTER_AREA if hw[1] < image.shape[1] else cv2.INTER_LINEAR
-        return cv2.resize(image, (hw[1], hw[0]), interpolation=interp)
-
-    def _to_work_map(self, values: np.ndarray, hw: tuple[int, int], scale: float) -> np.ndarray:
-        return resize_map(values, hw) * np.float32(scale)
+        return work_scale(wide_hw, self.pre.work_width)
 
     def _finish(self, out, hw_work: tuple[int, int], padder: InputPadder, wide_hw: tuple[int, int],
                 scale: float) -> MapEstimate:
@@ -91,7 +78,7 @@ class Predictor:
         if tele.shape[:2] != tuple(rig.tele_hw):
             raise RigError(f"tele image is {tele.shape[1]}x{tele.shape[0]}, the rig expects "
                            f"{rig.tele_hw[1]}x{rig.tele_hw[0]}")
-        left = image_tensor(self._image(wide, hw))
+        left = image_tensor(resize_image(wide, hw))
         right = image_tensor(place_in_wide_frame(tele, hw, rig.rect_for_size(hw)))
         padder = InputPadder(hw, self.pre.input_multiple)
         left, right = padder.pad(left, right)
@@ -109,15 +96,14 @@ class Predictor:
         hw = self.work_hw(wide_hw)
         s = self._scale(wide_hw)
         padder = InputPadder(hw, self.pre.input_multiple)
-        inputs = [image_tensor(self._image(wide, hw))]
+        inputs = [image_tensor(resize_image(wide, hw))]
         extra = {}
         if sparse is not None:
-            v = cv2.resize(valid.astype(np.uint8), (hw[1], hw[0]), interpolation=cv2.INTER_NEAREST).astype(bool)
-            sp = cv2.resize(np.nan_to_num(sparse, nan=0.0), (hw[1], hw[0]), interpolation=cv2.INTER_NEAREST) * s
-            extra["sparse"] = map_tensor(np.where(v, sp, 0.0))
-            extra["valid"] = map_tensor(v.astype(np.float32))
+            sp = to_work_samples(np.where(valid, sparse, np.nan), hw, s)
+            extra["sparse"] = map_tensor(sp)
+            extra["valid"] = map_tensor(np.isfinite(sp).astype(np.float32))
         if prior is not None:
-            extra["prior"] = map_tensor(self._to_work_map(prior, hw, s))
+            extra["prior"] = map_tensor(to_work_map(prior, hw, s))
         padded = padder.pad(*inputs, *extra.values())
         out = self.net(padded[0], **dict(zip(extra.keys(), padded[1:])))
         return self._finish(out, hw, padder, wide_hw, s)
@@ -129,8 +115,8 @@ class Predictor:
         hw = self.work_hw(wide_hw)
         s = self._scale(wide_hw)
         padder = InputPadder(hw, self.pre.input_multiple)
-        a, b, img = padder.pad(map_tensor(self._to_work_map(disp_a, hw, s)),
-                               map_tensor(self._to_work_map(disp_b, hw, s)),
-                               image_tensor(self._image(wide, hw)))
+        a, b, img = padder.pad(map_tensor(to_work_map(disp_a, hw, s)),
+                               map_tensor(to_work_map(disp_b, hw, s)),
+                               image_tensor(resize_image(wide, hw)))
         out = self.net(a, b, image=img if self.manifest.config.get("image_channel") else None)
         return self._finish(out, hw, padder, wide_hw, s)

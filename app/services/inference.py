@@ -17,6 +17,7 @@ from dataclasses import dataclass
 from typing import Any, Protocol
 
 from app.errors import InvalidInput, ModelUnavailable
+from app.formats import BUNDLE_FORMAT, MAP_FORMATS
 from app.geometry import TeleWideRig
 from app.imaging import ImageInfo, probe_disparity, probe_image
 from app.inference.jobs import MAP_OUTPUTS, SUMMARY_FORMAT, BokehJob, DisparityJob, JobResult, Rig
@@ -27,8 +28,7 @@ from app.settings import Settings
 
 log = logging.getLogger(__name__)
 
-MAP_FORMATS = ("png16", "npy", "pfm", "color")
-DISPARITY_FORMATS = MAP_FORMATS + (SUMMARY_FORMAT,)
+DISPARITY_FORMATS = MAP_FORMATS + (BUNDLE_FORMAT, SUMMARY_FORMAT)
 BOKEH_FORMATS = ("jpeg", "png")
 
 

@@ -5,7 +5,7 @@
 import { apiFetch, getJson, parseServerTiming, ProblemError } from "./js/api.js";
 import { colorize, INFERNO, robustRange, VIRIDIS } from "./js/colormap.js";
 import { drawColorbar } from "./js/colorbar.js";
-import { disparityToDepthM, encodeKittiPng, encodeNpy, encodePfm, encodePly, parseNpy } from "./js/formats.js";
+import { disparityToDepthM, encodeKittiPng, encodeNpy, encodePfm, encodePly, parseNpz } from "./js/formats.js";
 import { teleRect } from "./js/rig.js";
 
 const $ = (id) => document.getElementById(id);
@@ -415,34 +415,26 @@ async function runDisparity() {
   const controller = begin("Computing disparity…");
   const { signal } = controller;
   const t0 = performance.now();
-  const dispP = apiFetch(`/v1/disparity?${query({ ...params, format: "npy" })}`,
-    { method: "POST", body: form(), signal, onBusy });
-  const confP = apiFetch(`/v1/disparity?${query({ ...params, format: "npy", confidence: "true" })}`,
-    { method: "POST", body: form(), signal, onBusy });
-  confP.catch(() => {}); // awaited below; a failure of the first request aborts it
   try {
-    const resp = await dispP;
-    const npy = await resp.arrayBuffer();
+    // One request: the npz holds the disparity and its confidence, computed by one pipeline run.
+    const resp = await apiFetch(`/v1/disparity?${query({ ...params, format: "npz" })}`,
+      { method: "POST", body: form(), signal, onBusy });
+    const bundle = await resp.arrayBuffer();
     const ms = performance.now() - t0;
-    const { shape: [h, w], data } = parseNpy(npy);
+    const { disparity: disp, confidence: conf } = parseNpz(bundle);
+    if (!disp || !conf) throw new Error("the service's npz lacks the disparity or the confidence");
+    const [h, w] = disp.shape;
     if (wide.width && (w !== wide.width || h !== wide.height)) {
       throw new Error(`the disparity is ${w}×${h}, the wide image ${wide.width}×${wide.height}`);
     }
     clearResult();
     state.result = {
-      width: w, height: h, disparity: data, npy, range: robustRange(data),
-      rect: currentRect(), confidence: null, confNpy: null, wideName: wide.name,
+      width: w, height: h, disparity: disp.data, npy: disp.bytes, range: robustRange(disp.data),
+      rect: currentRect(), confidence: conf.data, confNpy: conf.bytes, wideName: wide.name,
       timings: parseServerTiming(resp.headers.get("Server-Timing")), roundTripMs: ms,
       mode: resp.headers.get("X-Fusion-Mode"), stereo: resp.headers.get("X-Stereo-Source"),
       models: resp.headers.get("X-Models"), requestId: resp.headers.get("X-Request-ID"),
     };
-    state.busy.label = "Computing confidence…";
-    renderResult();
-    const cresp = await confP;
-    const cnpy = await cresp.arrayBuffer();
-    state.result.confidence = parseNpy(cnpy).data;
-    state.result.confNpy = cnpy;
-    state.result.confRoundTripMs = performance.now() - t0;
     renderResult();
     end(`Done in ${((performance.now() - t0) / 1000).toFixed(1)} s.`);
     if (state.focus && inImage(state.focus)) renderBokeh();
@@ -521,7 +513,6 @@ function renderResult() {
   body.replaceChildren();
   for (const t of r.timings) body.append(row(t.name, `${fmt(t.ms, 1)} ms`, ["queue", "inference"].includes(t.name) ? "" : "stage"));
   body.append(row("round trip", `${fmt(r.roundTripMs, 0)} ms`, "total"));
-  if (r.confRoundTripMs) body.append(row("with confidence", `${fmt(r.confRoundTripMs, 0)} ms`, "total"));
   $("render").disabled = false;
   drawOverlays();
   refreshControls();

@@ -8,15 +8,28 @@ from typing import Any
 
 import yaml
 
+RENDERS = ("native", "full")   # how prepared samples are rendered: app.training.prepared.Rendering
+
 
 @dataclass(frozen=True)
 class DataConfig:
     """Synthetic tele-wide data. ``cache_dir`` holds prepared samples (see app.training.prepared);
-    ``n_train``/``n_val`` count samples; validation seeds never overlap training seeds."""
+    ``n_train``/``n_val`` count samples; validation seeds never overlap training seeds.
+
+    ``render: native`` renders every sample at ``hw``. ``render: full`` renders at the family's full size
+    and resizes to the working width, as the service does; ``hw`` is then the training crop (its width the
+    working width), and validation runs on whole samples.
+
+    ``exclude_families`` leaves a cache's samples of those families out of training (validation keeps
+    them all, so arms stay comparable): the data ablation of one family without a cache of its own.
+    ``camera_effects: false`` renders with ideal sensors (the camera-randomisation ablation)."""
 
     cache_dir: str = "data/prepared"
     families: tuple[str, ...] = ("street", "indoor", "layers")
     hw: tuple[int, int] = (128, 384)
+    render: str = "native"
+    exclude_families: tuple[str, ...] = ()
+    camera_effects: bool = True
     zoom: float = 2.0
     n_train: int = 2000
     n_val: int = 48
@@ -66,6 +79,11 @@ class TrainConfig:
                               ("stereo_source", ("learned", "classical", "mixed"))):
             if getattr(self, name) not in allowed:
                 raise ValueError(f"TrainConfig.{name} must be one of {allowed}, got {getattr(self, name)!r}")
+        if self.data.render not in RENDERS:
+            raise ValueError(f"data.render must be one of {RENDERS}, got {self.data.render!r}")
+        if self.data.render == "full" and self.data.hw[1] != self.work_width:
+            raise ValueError(f"with render: full, data.hw is the training crop and its width must be the working "
+                             f"width {self.work_width}, got {self.data.hw[1]}")
 
     def to_dict(self) -> dict[str, Any]:
         return asdict(self)
@@ -82,7 +100,7 @@ def _build(cls, raw: dict[str, Any]):
             v = _build(DataConfig, v)
         elif k == "loss":
             v = _build(LossConfig, v)
-        elif k in ("families", "hw") and isinstance(v, list):
+        elif k in ("families", "hw", "exclude_families") and isinstance(v, list):
             v = tuple(v)
         kwargs[k] = v
     return cls(**kwargs)

@@ -27,7 +27,7 @@ from app.nets.efficientnet_lite import PRETRAINED_SOURCE
 from app.nets.registry import build_network, network_config
 from app.training import losses
 from app.training.config import TrainConfig
-from app.training.prepared import check_cache_config, load_prepared, prepare_split, sample_path
+from app.training.prepared import check_cache_config, load_prepared, prepare_data, sample_path
 from app.training.tasks import TASKS, StepOutput
 
 
@@ -38,14 +38,25 @@ def pick_device(name: str) -> torch.device:
 
 
 class PreparedDataset:
-    """Prepared samples of one split as batches of tensors, indexed deterministically."""
+    """Prepared samples of one split as batches of tensors, indexed deterministically.
 
-    def __init__(self, cache_dir: Path, split: str, n: int, maxdisp: int) -> None:
+    Each sample is padded at the bottom and right to the network's input multiple, as the predictor pads
+    (edge values; no ground truth in the padding). Samples of a ``full`` render differ in height, so a
+    training batch crops each to one shape (:meth:`batch` with ``crop_hw``); validation reads whole ones.
+    """
+
+    def __init__(self, cache_dir: Path, split: str, n: int, maxdisp: int, multiple: int = 1,
+                 exclude_families: tuple[str, ...] = ()) -> None:
         self.paths = [sample_path(cache_dir, split, i) for i in range(n)]
         missing = [p for p in self.paths if not p.exists()]
         if missing:
             raise FileNotFoundError(f"{len(missing)} prepared samples missing, e.g. {missing[0]}")
+        if exclude_families:
+            self.paths = [p for p in self.paths if str(_field(p, "family")) not in exclude_families]
+            if not self.paths:
+                raise ValueError(f"no samples of {split} are left after excluding {list(exclude_families)}")
         self.maxdisp = maxdisp
+        self.multiple = max(1, int(multiple))
         self._cache: dict[int, dict[str, torch.Tensor]] = {}
 
     def __len__(self) -> int:
@@ -60,25 +71,60 @@ class PreparedDataset:
             x0, y0, x1, y1 = z["tele_rect"]
             tele_mask = np.zeros(gt.shape, bool)
             tele_mask[y0:y1, x0:x1] = True
+            h, w = gt.shape
+            pad = ((0, (-h) % self.multiple), (0, (-w) % self.multiple))
+
+            def edge(a: np.ndarray) -> np.ndarray:
+                return np.pad(a, pad + ((0, 0),) * (a.ndim - 2), mode="edge")
+
+            def none(a: np.ndarray) -> np.ndarray:
+                return np.pad(a, pad)
+
             self._cache[i] = {
-                "wide": torch.from_numpy(z["wide"]).permute(2, 0, 1).contiguous(),
-                "tele_w": torch.from_numpy(z["tele_w"]).permute(2, 0, 1).contiguous(),
-                "disparity": torch.from_numpy(np.where(valid, gt, 0).astype(np.float32)),
-                "valid": torch.from_numpy(valid),
-                "sgbm": torch.from_numpy(np.nan_to_num(sgbm, nan=0.0).astype(np.float32)),
-                "sgbm_valid": torch.from_numpy(np.isfinite(sgbm)),
-                "completion": torch.from_numpy(np.nan_to_num(z["completion"], nan=0.0).astype(np.float32)),
-                "tele_mask": torch.from_numpy(tele_mask),
+                "wide": torch.from_numpy(edge(z["wide"])).permute(2, 0, 1).contiguous(),
+                "tele_w": torch.from_numpy(edge(z["tele_w"])).permute(2, 0, 1).contiguous(),
+                "disparity": torch.from_numpy(none(np.where(valid, gt, 0).astype(np.float32))),
+                "valid": torch.from_numpy(none(valid)),
+                "sgbm": torch.from_numpy(none(np.nan_to_num(sgbm, nan=0.0).astype(np.float32))),
+                "sgbm_valid": torch.from_numpy(none(np.isfinite(sgbm))),
+                "completion": torch.from_numpy(edge(np.nan_to_num(z["completion"], nan=0.0).astype(np.float32))),
+                "tele_mask": torch.from_numpy(none(tele_mask)),
                 "tele_rect": torch.tensor([x0, y0, x1, y1], dtype=torch.int64),
             }
         return self._cache[i]
 
-    def batch(self, indices, device: torch.device) -> dict[str, torch.Tensor]:
+    def batch(self, indices, device: torch.device, crop_hw: tuple[int, int] | None = None,
+              rng: np.random.Generator | None = None) -> dict[str, torch.Tensor]:
         items = [self.item(int(i)) for i in indices]
+        if crop_hw is not None:
+            items = [_crop(it, crop_hw, rng or np.random.default_rng(0)) for it in items]
         out = {k: torch.stack([it[k] for it in items]).to(device) for k in items[0]}
         out["wide"] = out["wide"].float() / 255.0
         out["tele_w"] = out["tele_w"].float() / 255.0
         return out
+
+
+def _field(path: Path, key: str) -> np.ndarray:
+    with np.load(path, allow_pickle=False) as z:  # an npz member is decoded only when read
+        return z[key]
+
+
+def _crop(item: dict[str, torch.Tensor], hw: tuple[int, int], rng: np.random.Generator) -> dict[str, torch.Tensor]:
+    """A random ``hw`` window of a prepared item (the item itself when it has that shape). Items smaller
+    than the window are a configuration error: the crop must fit the shortest sample of the cache."""
+    H, W = item["disparity"].shape
+    h, w = int(hw[0]), int(hw[1])
+    if (H, W) == (h, w):
+        return item
+    if H < h or W < w:
+        raise ValueError(f"a prepared sample of {H}x{W} (padded) is smaller than the training crop {h}x{w}; "
+                         "lower data.hw")
+    y, x = int(rng.integers(0, H - h + 1)), int(rng.integers(0, W - w + 1))
+    out = {k: v[..., y:y + h, x:x + w] for k, v in item.items() if k != "tele_rect"}
+    x0, y0, x1, y1 = item["tele_rect"].tolist()
+    out["tele_rect"] = torch.tensor([min(max(x0 - x, 0), w), min(max(y0 - y, 0), h),
+                                     min(max(x1 - x, 0), w), min(max(y1 - y, 0), h)], dtype=torch.int64)
+    return out
 
 
 def batch_indices(seed: int, step: int, batch_size: int, n: int) -> np.ndarray:
@@ -134,6 +180,16 @@ def validate(task, data: PreparedDataset, device: torch.device, seed: int) -> di
             "val_d1_completion": wrong_prior / max(1, total)}
 
 
+def describe_data(cfg: TrainConfig) -> str:
+    """The training data in one line, for the manifest."""
+    d = cfg.data
+    size = (f"rendered at full size, resized to width {cfg.work_width}, crops {d.hw[0]}x{d.hw[1]}"
+            if d.render == "full" else f"{d.hw[0]}x{d.hw[1]}")
+    without = f", training without {list(d.exclude_families)}" if d.exclude_families else ""
+    return (f"synthetic tele-wide scenes, families {list(d.families)}, {size}{without}, zoom {d.zoom}; "
+            f"train split samples 0..{d.n_train - 1}, val 0..{d.n_val - 1} (app.synth.split_seeds)")
+
+
 def _reads_completion(cfg: TrainConfig, net_cfg: dict) -> bool:
     """Whether the network is fed the classical completion (its prior channel, or SHG-Fusion's stereo
     input with the classical or mixed source), so its manifest must record the completion settings."""
@@ -160,8 +216,7 @@ def train(cfg: TrainConfig, resume: bool = False, max_minutes: float | None = No
     (run / "config.json").write_text(json.dumps(cfg.to_dict(), indent=2))
 
     d = cfg.data
-    prepare_split(Path(d.cache_dir), "train", d.n_train, d.families, d.hw, d.zoom)
-    prepare_split(Path(d.cache_dir), "val", d.n_val, d.families, d.hw, d.zoom)
+    prepare_data(cfg)
     net_cfg = network_config(cfg.architecture, cfg.profile).to_dict()
     net_cfg.update(cfg.overrides)
     torch.manual_seed(cfg.seed)
@@ -172,8 +227,9 @@ def train(cfg: TrainConfig, resume: bool = False, max_minutes: float | None = No
         net.init_pretrained()
     net = net.to(device).train()
     maxdisp, multiple = int(net.cfg.maxdisp), int(net.cfg.input_multiple)
-    train_data = PreparedDataset(Path(d.cache_dir), "train", d.n_train, maxdisp)
-    val_data = PreparedDataset(Path(d.cache_dir), "val", d.n_val, maxdisp)
+    train_data = PreparedDataset(Path(d.cache_dir), "train", d.n_train, maxdisp, multiple, d.exclude_families)
+    val_data = PreparedDataset(Path(d.cache_dir), "val", d.n_val, maxdisp, multiple)
+    crop_hw = tuple(d.hw) if d.render == "full" else None
     task = TASKS[cfg.architecture](cfg, net, _load_upstream(cfg, device))
     opt = torch.optim.AdamW(net.parameters(), lr=cfg.lr, weight_decay=cfg.weight_decay)
 
@@ -202,9 +258,7 @@ def train(cfg: TrainConfig, resume: bool = False, max_minutes: float | None = No
         save_model(Path(cfg.store), cfg.name, cfg.version, net, cfg.architecture, cfg.profile, net_cfg,
                    Preprocessing(cfg.work_width, maxdisp, multiple, prior_completion=(
                        check_cache_config(Path(d.cache_dir))["completion"] if _reads_completion(cfg, net_cfg) else None)),
-                   training={"data": f"synthetic tele-wide scenes, families {list(d.families)}, {d.hw[0]}x{d.hw[1]}, "
-                                     f"zoom {d.zoom}; train split samples 0..{d.n_train - 1}, val 0..{d.n_val - 1} "
-                                     "(app.synth.split_seeds)",
+                   training={"data": describe_data(cfg),
                              "steps": step, "batch_size": cfg.batch_size, "lr": cfg.lr, "loss": cfg.loss.kind,
                              "sparse_source": cfg.sparse_source, "seed": cfg.seed,
                              "init": PRETRAINED_SOURCE if cfg.init == "imagenet" else "random",
@@ -220,7 +274,8 @@ def train(cfg: TrainConfig, resume: bool = False, max_minutes: float | None = No
         for g in opt.param_groups:
             g["lr"] = lr_at(cfg, step)
         gen = torch.Generator().manual_seed(cfg.seed * 1_000_003 + step)
-        batch = train_data.batch(batch_indices(cfg.seed, step, cfg.batch_size, len(train_data)), device)
+        batch = train_data.batch(batch_indices(cfg.seed, step, cfg.batch_size, len(train_data)), device, crop_hw,
+                                 np.random.default_rng([cfg.seed, step, 1]))
         out = task(batch, gen)
         loss = step_loss(cfg, out, batch, maxdisp)
         opt.zero_grad(set_to_none=True)

@@ -137,6 +137,28 @@ async def test_confidence_map(tiny, pair):
     assert r.status_code == 200 and r.json()["output"] == "confidence"
 
 
+async def test_npz_bundles_the_map_with_its_confidence(tiny, pair):
+    """One request for what a viewer shows: the same arrays the npy requests return, in one archive."""
+    q = "/v1/disparity?mode=prop&stereo=classical"
+    r = await tiny.post(f"{q}&format=npz", files=files(pair))
+    assert r.status_code == 200, r.text
+    assert r.headers["content-type"] == "application/x-npz"
+    assert "disparity.npz" in r.headers["content-disposition"]
+    with np.load(io.BytesIO(r.content), allow_pickle=False) as z:
+        bundle = {k: z[k] for k in z.files}
+    assert set(bundle) == {"disparity", "confidence"}
+    single = npy((await tiny.post(f"{q}&format=npy", files=files(pair))).content)
+    conf = npy((await tiny.post(f"{q}&confidence=true", files=files(pair))).content)
+    np.testing.assert_array_equal(bundle["disparity"], single)
+    np.testing.assert_array_equal(bundle["confidence"], conf)
+    r = await tiny.post(f"{q}&format=npz&output=depth&focal_px=700&baseline_m=0.1", files=files(pair))
+    with np.load(io.BytesIO(r.content), allow_pickle=False) as z:
+        assert set(z.files) == {"depth", "confidence"}
+    r = await tiny.post(f"{q}&format=npz&confidence=true", files=files(pair))
+    with np.load(io.BytesIO(r.content), allow_pickle=False) as z:
+        assert z.files == ["confidence"]
+
+
 async def test_headers(tiny, pair):
     r = await tiny.post("/v1/disparity?mode=rgbd&stereo=learned", files=files(pair),
                         headers={"X-Request-ID": "client-id-42"})

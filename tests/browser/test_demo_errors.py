@@ -151,9 +151,10 @@ def test_cancel_aborts_the_request(demo: Demo) -> None:
     demo.page.click("#cancel")
     demo.page.wait_for_function("document.querySelector('#status').textContent === 'Cancelled.'")
     assert_not_stuck(demo)
-    # Both requests (disparity and confidence) were aborted by the page, not answered.
+    # The one request (disparity and confidence come in one npz) was aborted by the page, not answered.
     demo.page.wait_for_timeout(200)
-    assert len(held) == 2 and len(failed) == 2 and all("ABORTED" in f for f in failed), failed
+    assert len(held) == 1 and "format=npz" in held[0].request.url
+    assert len(failed) == 1 and "ABORTED" in failed[0], failed
     assert demo.page.is_hidden("#err-run")
     # The page works after a cancel.
     demo.page.unroute("**/v1/disparity?*")

@@ -7,7 +7,7 @@ import pytest
 import torch
 
 from app.errors import ModelIntegrityError
-from app.inference.model_store import load_network, read_manifest
+from app.inference.model_store import load_network, promote, read_manifest
 from app.inference.registry import ModelRegistry, latest_versions
 
 
@@ -70,3 +70,21 @@ def test_the_highest_version_wins(tiny_store, tmp_path):
     (newer / "manifest.json").write_text(json.dumps(m))
     (src.parent / "0.9.0").mkdir()
     assert latest_versions(store)["shg-fusion"].name == "0.10.0"
+
+
+def test_promote_copies_a_verified_version_and_records_where_it_came_from(tiny_store, tmp_path):
+    src = latest_versions(tiny_store)["shg-fusion"]
+    target = promote(src, tmp_path, "1.2.3", "won the ablation", notes="measured shortfalls here")
+    m = read_manifest(target)
+    assert m.version == "1.2.3" and m.notes == "measured shortfalls here"
+    assert "won the ablation" in m.training["promoted_from"] and m.sha256 == read_manifest(src).sha256
+    assert ModelRegistry.load(tmp_path).get("shg-fusion").tag == "shg-fusion@1.2.3"
+    assert "1.2.3" in (target / "MODEL_CARD.md").read_text()
+    with pytest.raises(FileExistsError):
+        promote(src, tmp_path, "1.2.3", "again")
+    broken = tmp_path / "broken"
+    shutil.copytree(src, broken)
+    (broken / "model.safetensors").write_bytes(b"not weights")
+    with pytest.raises(ModelIntegrityError):
+        promote(broken, tmp_path, "2.0.0", "corrupt")
+    assert not (tmp_path / "shg-fusion" / "2.0.0").exists()

@@ -33,10 +33,12 @@ TeleRectQuery = Annotated[str | None, Query(
     summary="Full-FOV disparity from a wide/tele pair",
     response_class=Response,
     responses={200: {"description": "The map: png16 = KITTI 16-bit PNG (disparity x 256, 0 = invalid), npy = "
-                                    "float32 (NaN = invalid), pfm, color = inferno PNG, or json = summary",
+                                    "float32 (NaN = invalid), npz = the map and its confidence (float32 arrays named after "
+                                    "the output, plus confidence), pfm, color = inferno PNG, or json = summary",
                      "headers": _HEADERS,
                      "content": {"image/png": {"schema": {"type": "string", "format": "binary"}},
                                  "application/x-npy": {"schema": {"type": "string", "format": "binary"}},
+                                 "application/x-npz": {"schema": {"type": "string", "format": "binary"}},
                                  "application/x-pfm": {"schema": {"type": "string", "format": "binary"}},
                                  "application/json": {"schema": {"$ref": "#/components/schemas/MapSummary"}}}},
                **problem_responses(409, 413, 415, 422, 500, 503, 504)},
@@ -52,7 +54,8 @@ async def post_disparity(
     tele_rect: TeleRectQuery = None,
     format: Annotated[MapFormat | None, Query(
         description="png16 (default for disparity; refused for depth and confidence, whose values it cannot "
-                    "hold), npy (default for depth and confidence), pfm, color, or json.")] = None,
+                    "hold), npy (default for depth and confidence), npz (the map and the confidence as "
+                    "float32 arrays in one archive, for np.load), pfm, color, or json.")] = None,
     output: Annotated[MapOutput, Query(
         description="disparity in wide pixels, or depth in metres (needs focal_px and baseline_m).")]
     = MapOutput.disparity,

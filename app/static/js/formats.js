@@ -1,6 +1,7 @@
 // File formats, read and written in the browser. Each writer produces the same bytes layout as its
 // counterpart in app/formats.py, so a file downloaded here reads back with the server's decoders:
-// .npy (float32, little-endian, NaN = invalid), KITTI 16-bit PNG (uint16 = round(d * 256), 0 = invalid),
+// .npy (float32, little-endian, NaN = invalid; the .npz bundles of them the service sends are read too),
+// KITTI 16-bit PNG (uint16 = round(d * 256), 0 = invalid),
 // PFM (Pf, little-endian, rows bottom-to-top) and binary PLY (float x y z, uchar r g b).
 
 const NPY_MAGIC = [0x93, 0x4e, 0x55, 0x4d, 0x50, 0x59]; // \x93NUMPY
@@ -41,6 +42,32 @@ export function parseNpy(buffer) {
   }
   if (data.length !== n) throw new Error(`the .npy is truncated: ${data.length} of ${n} values`);
   return { shape: [h, w], data };
+}
+
+/** Parses an .npz as app.formats.encode_npz writes it (stored members, plain zip headers): returns
+ *  {name: {shape, data, bytes}} (bytes: the member's own .npy) with the ".npy" suffix dropped. Deflated or zip64 members are refused. */
+export function parseNpz(buffer) {
+  const view = new DataView(buffer);
+  const out = {};
+  let at = 0;
+  while (at + 30 <= buffer.byteLength && view.getUint32(at, true) === 0x04034b50) {
+    const flags = view.getUint16(at + 6, true);
+    const method = view.getUint16(at + 8, true);
+    const size = view.getUint32(at + 18, true);
+    const nameLen = view.getUint16(at + 26, true);
+    const extraLen = view.getUint16(at + 28, true);
+    const name = new TextDecoder().decode(new Uint8Array(buffer, at + 30, nameLen));
+    if (method !== 0 || flags & 0x08 || size === 0xffffffff) {
+      throw new Error(`npz member ${name} is compressed or zip64; expected the service's stored members`);
+    }
+    const start = at + 30 + nameLen + extraLen;
+    if (start + size > buffer.byteLength) throw new Error(`the .npz is truncated in member ${name}`);
+    const bytes = buffer.slice(start, start + size);
+    out[name.replace(/\.npy$/, "")] = { ...parseNpy(bytes), bytes };
+    at = start + size;
+  }
+  if (!Object.keys(out).length) throw new Error("not an .npz file");
+  return out;
 }
 
 /** A float32 (H, W) .npy, version 1.0, as numpy writes it (header padded to a multiple of 64). */
