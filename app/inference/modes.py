@@ -11,9 +11,9 @@ class StereoSource(str, Enum):
     classical = "classical"  # OpenCV StereoSGBM at tele resolution, T convention
 
 
-# The mode a request gets when it names none: `full`, the best-measured mode on the real photograph we can
-# score (Middlebury Motorcycle; README, accuracy), when its models are loaded; otherwise `prop`, which needs
-# no trained model with stereo=classical and is the best-measured mode on the synthetic test split.
+# The mode a request gets when it names none: `full`, which beats `prop` and row fill on the synthetic test
+# split and on the real photograph we can score (Middlebury Motorcycle; README, accuracy), when its models
+# are loaded; otherwise `prop`, which needs no trained model with stereo=classical and beats row fill on both.
 DEFAULT_MODE = "full"
 FALLBACK_MODE = "prop"
 

@@ -40,7 +40,6 @@ from app.geometry.resample import resize_map
 from app.geometry.work_grid import resize_image, to_work_map, to_work_samples, work_hw, work_scale
 from app.training.config import RENDERS
 
-
 CONFIG_FILE = "config.json"
 
 
@@ -141,7 +140,7 @@ def _on_work_grid(s, sgbm: np.ndarray, sgbm_conf: np.ndarray, completion: np.nda
     hw = work_hw(s.wide.shape[:2], work_width)
     k = work_scale(s.wide.shape[:2], work_width)
     rect = s.rig.rect_for_size(hw)
-    nearest = dict(dsize=(hw[1], hw[0]), interpolation=cv2.INTER_NEAREST)
+    nearest = {"dsize": (hw[1], hw[0]), "interpolation": cv2.INTER_NEAREST}
     return {
         "wide": resize_image(s.wide, hw), "tele_w": place_in_wide_frame(s.tele, hw, rect),
         "disparity": to_work_samples(s.disparity, hw, k),

@@ -110,7 +110,9 @@ class FusionTask(Task):
         sample's tele rect."""
         out = []
         for b in range(centre.shape[0]):
-            rig = TeleWideRig.from_rect(tuple(centre.shape[-2:]), tuple(batch["tele_rect"][b].tolist()))
+            x0, y0, x1, y1 = batch["tele_rect"][b].tolist()
+            # only the rect matters here; a training crop may cut it, so no tele aspect is implied
+            rig = TeleWideRig.from_rect(tuple(centre.shape[-2:]), (x0, y0, x1, y1), tele_hw=(y1 - y0, x1 - x0))
             wide = (batch["wide"][b].permute(1, 2, 0).cpu().numpy() * 255).round().astype(np.uint8)
             c = np.where(rig.tele_mask(), centre[b].cpu().numpy(), np.nan).astype(np.float32)
             filled, _ = complete_surround(wide, c, confidence[b].cpu().numpy(), rig, self.completion)

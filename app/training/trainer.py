@@ -90,6 +90,10 @@ class PreparedDataset:
                 "completion": torch.from_numpy(edge(np.nan_to_num(z["completion"], nan=0.0).astype(np.float32))),
                 "tele_mask": torch.from_numpy(none(tele_mask)),
                 "tele_rect": torch.tensor([x0, y0, x1, y1], dtype=torch.int64),
+                # wide px of the full-size image per px here: the synthetic tele is rendered with the wide
+                # image's full pixel count (make_sample's default), so tele_hw is the full wide size; 1 for
+                # a native render
+                "wide_px": torch.tensor(float(z["tele_hw"][1]) / w, dtype=torch.float32),
             }
         return self._cache[i]
 
@@ -120,7 +124,8 @@ def _crop(item: dict[str, torch.Tensor], hw: tuple[int, int], rng: np.random.Gen
         raise ValueError(f"a prepared sample of {H}x{W} (padded) is smaller than the training crop {h}x{w}; "
                          "lower data.hw")
     y, x = int(rng.integers(0, H - h + 1)), int(rng.integers(0, W - w + 1))
-    out = {k: v[..., y:y + h, x:x + w] for k, v in item.items() if k != "tele_rect"}
+    out = {k: v[..., y:y + h, x:x + w] for k, v in item.items() if v.dim() >= 2}
+    out["wide_px"] = item["wide_px"]
     x0, y0, x1, y1 = item["tele_rect"].tolist()
     out["tele_rect"] = torch.tensor([min(max(x0 - x, 0), w), min(max(y0 - y, 0), h),
                                      min(max(x1 - x, 0), w), min(max(y1 - y, 0), h)], dtype=torch.int64)
@@ -156,7 +161,12 @@ def step_loss(cfg: TrainConfig, out: StepOutput, batch: dict[str, torch.Tensor],
 @torch.no_grad()
 def validate(task, data: PreparedDataset, device: torch.device, seed: int) -> dict[str, float]:
     """Pixel-weighted D1 and EPE of the main output over the validation split, plus the same for the
-    classical completion (the bar a correction model has to clear)."""
+    classical completion (the bar a correction model has to clear).
+
+    Errors are measured in pixels of the full-size wide image, as the evaluation measures them: D1's
+    3-pixel tolerance taken on a working grid 3x smaller than the photo would be a 9-pixel tolerance on
+    the photo (it made a native 160x384 validation read 15 points better than the same model measured
+    through the pipeline)."""
     task.net.eval()
     wrong = total = 0
     wrong_prior = 0
@@ -165,8 +175,9 @@ def validate(task, data: PreparedDataset, device: torch.device, seed: int) -> di
     for i in range(len(data)):
         b = data.batch([i], device)
         pred = task(b, gen).main.disparity
-        gt, valid = b["disparity"], b["valid"]
-        for est, acc in ((pred, "model"), (b["completion"], "prior")):
+        k = b["wide_px"].view(-1, 1, 1)
+        gt, valid = b["disparity"] * k, b["valid"]
+        for est, acc in ((pred * k, "model"), (b["completion"] * k, "prior")):
             e = (est - gt).abs()
             bad = (e > 3) & (e > 0.05 * gt) & valid
             if acc == "model":

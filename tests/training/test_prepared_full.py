@@ -5,7 +5,6 @@ its validation and 56.9 % through the pipeline, because the pipeline resizes ful
 classical products, which the training cache never did.
 """
 
-from pathlib import Path
 
 import numpy as np
 import pytest
@@ -20,6 +19,7 @@ from app.nets.registry import build_network, network_config
 from app.synth import make_sample
 from app.training.config import DataConfig, TrainConfig
 from app.training.prepared import Rendering, check_cache_config, prepare_one, prepare_split
+from app.training.tasks import FusionTask
 from app.training.trainer import PreparedDataset, _crop
 
 WORK_WIDTH = 192
@@ -72,6 +72,8 @@ def test_batches_pad_like_the_predictor_and_crop_consistently(tmp_path):
     data = PreparedDataset(tmp_path, "train", 2, maxdisp=96, multiple=16)
     street, indoor = data.item(0), data.item(1)
     assert street["disparity"].shape[0] % 16 == 0 and indoor["disparity"].shape[0] > street["disparity"].shape[0]
+    # validation measures in pixels of the full-size photo, as the evaluation does
+    assert float(street["wide_px"]) == pytest.approx(1242 / WORK_WIDTH)
     raw_h = int(np.load(tmp_path / "train" / "000000.npz")["wide"].shape[0])
     assert not street["valid"][raw_h:].any()  # no ground truth in the padding
     crop = _crop(indoor, (64, WORK_WIDTH), np.random.default_rng(3))
@@ -79,7 +81,7 @@ def test_batches_pad_like_the_predictor_and_crop_consistently(tmp_path):
     assert crop["tele_mask"].sum() == (x1 - x0) * (y1 - y0) > 0
     assert crop["tele_mask"][y0:y1, x0:x1].all()
     batch = data.batch([0, 1], torch.device("cpu"), (64, WORK_WIDTH), np.random.default_rng(0))
-    assert batch["wide"].shape == (2, 3, 64, WORK_WIDTH)
+    assert batch["wide"].shape == (2, 3, 64, WORK_WIDTH) and batch["wide_px"].shape == (2,)
     with pytest.raises(ValueError, match="smaller than the training crop"):
         _crop(street, (street["disparity"].shape[0] + 16, WORK_WIDTH), np.random.default_rng(0))
     # the family ablation trains on a cache's other families only
@@ -89,6 +91,21 @@ def test_batches_pad_like_the_predictor_and_crop_consistently(tmp_path):
     for other in (Rendering(), Rendering("full", WORK_WIDTH, camera_effects=False)):
         with pytest.raises(ValueError, match="another render"):
             check_cache_config(tmp_path, writing=True, rendering=other)
+
+
+def test_fusion_task_runs_on_crops_that_cut_the_tele_rect(tmp_path):
+    """A training crop of a tall sample may cut the tele rect; the learned path still completes MT's centre."""
+    prepare_split(tmp_path, "train", 2, ("indoor",), (0, 0), rendering=Rendering("full", WORK_WIDTH))
+    cfg = TrainConfig(name="shg-fusion", architecture="shg-fusion", stereo_source="learned", work_width=WORK_WIDTH,
+                      data=DataConfig(cache_dir=str(tmp_path), families=("indoor",), hw=(48, WORK_WIDTH),
+                                      render="full"))
+    data = PreparedDataset(tmp_path, "train", 2, maxdisp=96, multiple=16)
+    batch = data.batch([0, 1], torch.device("cpu"), (48, WORK_WIDTH), np.random.default_rng(1))
+    assert (batch["tele_rect"][:, 3] - batch["tele_rect"][:, 1] < 108 * WORK_WIDTH / 384).all()  # cut
+    upstream = {"mt-tw-smnet": build_network("mt-tw-smnet", "tiny").eval(),
+                "rgbd-shg-sidenet": build_network("rgbd-shg-sidenet", "tiny").eval()}
+    out = FusionTask(cfg, build_network("shg-fusion", "tiny"), upstream)(batch, torch.Generator().manual_seed(0))
+    assert out.main.disparity.shape == (2, 48, WORK_WIDTH) and torch.isfinite(out.main.disparity).all()
 
 
 def test_full_render_needs_the_crop_width_to_be_the_working_width():
