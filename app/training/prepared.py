@@ -27,7 +27,6 @@ from concurrent.futures import ProcessPoolExecutor
 from dataclasses import dataclass
 from pathlib import Path
 
-import cv2
 import numpy as np
 from tqdm import tqdm
 
@@ -78,8 +77,9 @@ def classical_config(rendering: Rendering = Rendering()) -> dict:
     """What a cache's samples are computed with: today's SGBM and completion settings, and how they were
     rendered."""
     out = {"sgbm": config_to_dict(SgbmConfig()), "completion": config_to_dict(CompletionConfig())}
-    if rendering.record() is not None:
-        out["render"] = rendering.record()
+    render = rendering.record()
+    if render is not None:
+        out["render"] = render
     return out
 
 
@@ -140,14 +140,13 @@ def _on_work_grid(s, sgbm: np.ndarray, sgbm_conf: np.ndarray, completion: np.nda
     hw = work_hw(s.wide.shape[:2], work_width)
     k = work_scale(s.wide.shape[:2], work_width)
     rect = s.rig.rect_for_size(hw)
-    nearest = {"dsize": (hw[1], hw[0]), "interpolation": cv2.INTER_NEAREST}
     return {
         "wide": resize_image(s.wide, hw), "tele_w": place_in_wide_frame(s.tele, hw, rect),
         "disparity": to_work_samples(s.disparity, hw, k),
-        "occlusion": cv2.resize(s.occlusion.astype(np.uint8), **nearest).astype(bool),
+        "occlusion": to_work_samples(s.occlusion, hw, 1.0) > 0.5,
         "tele_rect": np.asarray(rect, np.int32),
         "sgbm": to_work_samples(sgbm, hw, k),
-        "sgbm_conf": cv2.resize(np.asarray(sgbm_conf, np.float32), **nearest),
+        "sgbm_conf": to_work_samples(sgbm_conf, hw, 1.0),
         "completion": to_work_map(completion, hw, k),
         "completion_conf": resize_map(np.asarray(completion_conf, np.float32), hw),
     }
