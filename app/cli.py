@@ -5,13 +5,14 @@
     python -m app serve    [--host 127.0.0.1] [--port 8000] [--engine local|ray] [--serve-config YAML]
     python -m app synth    --split train --n 2000 --hw 192x640 --out data/synth
     python -m app train    --config configs/train/rgbd_lite.yaml [--resume]
-    python -m app evaluate [--dataset synth-test|synth-val|motorcycle|kitti:DIR|sceneflow:DIR|middlebury:DIR] ...
+    python -m app evaluate [--dataset synth-test|synth-val|motorcycle|realstereo:DIR|kitti:DIR|...] [--split val]
     python -m app real-check [--split dev|held-out]  disparity pictures on real photos (no GT)
     python -m app openapi [--check]                  write (or check) openapi.yaml from the app
     python -m app synth-preview OUT.png [--hw 192x640] [--seeds 0,1]
     python -m app synth-bench [--hw 192x640] [--n 10]
     python -m app bench-nets [--runs 5]
     python -m app tune tune|measure [--n 24]         the classical defaults (docs/tuning.md)
+    python -m app tune real --root DIR [--measure]   the classical defaults on the real train split
 """
 
 from __future__ import annotations
@@ -211,6 +212,17 @@ def cmd_synth_bench(args) -> int:
 
 
 def cmd_tune(args) -> int:
+    if args.what == "real":
+        from app.fusion import tune_real
+
+        if args.root is None:
+            raise SystemExit("error: tune real needs --root, the real stereo folder (e.g. ../shared/realstereo)")
+        workers = tune_real.default_workers()
+        if args.measure:
+            tune_real.measure_real(args.root, "val", workers)
+        else:
+            tune_real.tune_real(args.root, workers)
+        return 0
     from app.fusion import tune
 
     (tune.tune if args.what == "tune" else tune.measure)(args.n)
@@ -325,8 +337,10 @@ def build_parser() -> argparse.ArgumentParser:
 
     p = sub.add_parser("evaluate", help="D1 and EPE of fusion modes and baselines, as the paper reports them")
     p.add_argument("--dataset", action="append", default=None,
-                   help="synth-test, synth-val (for model selection), motorcycle, kitti:DIR, sceneflow:DIR or "
-                        "middlebury:DIR (repeatable)")
+                   help="synth-test, synth-val (for model selection), motorcycle, realstereo:DIR (the real "
+                        "stereo folder, with --split), kitti:DIR, sceneflow:DIR or middlebury:DIR (repeatable)")
+    p.add_argument("--split", default="val", choices=("train", "val", "all"),
+                   help="realstereo:DIR: which fixed split (configs/splits/realstereo.json); select on val")
     p.add_argument("--modes", default="all", help="comma-separated fusion modes, or 'all'")
     p.add_argument("--stereo", default="learned,classical")
     p.add_argument("--n", type=int, default=24, help="synthetic test samples")
@@ -366,8 +380,10 @@ def build_parser() -> argparse.ArgumentParser:
 
     p = sub.add_parser("tune", help="choose the classical SGBM/completion defaults on synthetic val data, or "
                                     "measure them on the test split and Motorcycle (docs/tuning.md)")
-    p.add_argument("what", choices=("tune", "measure"))
+    p.add_argument("what", choices=("tune", "measure", "real"))
     p.add_argument("--n", type=int, default=24, help="number of synthetic seeds")
+    p.add_argument("--root", type=Path, default=None, help="real: the real stereo folder")
+    p.add_argument("--measure", action="store_true", help="real: measure the defaults on the val split")
     p.set_defaults(func=cmd_tune)
 
     p = sub.add_parser("demo-examples", help="write the demo page's example pairs (app/static/examples)")

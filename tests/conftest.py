@@ -1,4 +1,5 @@
-"""Fixtures shared across the test tree: tiny model stores and a rendered tele-wide pair.
+"""Fixtures shared across the test tree: tiny model stores, a rendered tele-wide pair, and a small folder
+laid out as ``../shared/realstereo`` is (so the real-data code runs on a fresh clone without it).
 
 The tiny store holds all three networks in their "tiny" profile with random weights. It is written to
 a temporary folder for the test session only and is never shipped: it exercises loading, sha256
@@ -86,3 +87,56 @@ def render_pair(hw: tuple[int, int] = (96, 256), disparity_px: int = 3, seed: in
 @pytest.fixture(scope="session")
 def pair() -> Pair:
     return render_pair()
+
+
+# -- a small real-stereo folder ------------------------------------------------------------------
+REALSTEREO_HEADER = "scene\tdataset\twidth\theight\tgt_file\tscale_divisor\tdmin\tdmax\tvalid_frac\tsynthetic\n"
+
+
+def _textured(rng: np.random.Generator, hw: tuple[int, int]) -> np.ndarray:
+    small = rng.integers(0, 255, (hw[0] // 4 + 1, hw[1] // 4 + 1), dtype=np.uint8)
+    return cv2.resize(small, (hw[1], hw[0]), interpolation=cv2.INTER_CUBIC)
+
+
+def _write_scene(root: Path, name: str, disparity: float, sparse: bool, rng: np.random.Generator,
+                 hw: tuple[int, int] = (96, 256)) -> None:
+    """A fronto-parallel textured plane at ``disparity`` px: right = left shifted left by it."""
+    folder = root / name
+    folder.mkdir(parents=True)
+    d = int(disparity)
+    big = _textured(rng, (hw[0], hw[1] + d))
+    left, right = big[:, d:], big[:, :hw[1]]
+    grey = sparse  # KITTI 2012 is grey, Middlebury colour
+    for img, file in ((left, "left.png"), (right, "right.png")):
+        cv2.imwrite(str(folder / file), img if grey else np.dstack([img, img // 2, 255 - img]))
+    if sparse:  # KITTI: uint16, d * 256, 0 = no LiDAR point, a few rows only
+        gt = np.zeros(hw, np.uint16)
+        gt[40:, ::3] = d * 256
+        cv2.imwrite(str(folder / "disp_left.png"), gt)
+    else:  # Middlebury: uint8 d * scale
+        cv2.imwrite(str(folder / "disp_left.png"), np.full(hw, d * 4, np.uint8))
+
+
+@pytest.fixture(scope="session")
+def fake_realstereo(tmp_path_factory) -> Path:
+    """Scenes with the names of real ones, so the committed split file places them: two KITTI train frames,
+    one KITTI val frame, a Middlebury train room and a val room."""
+    root = tmp_path_factory.mktemp("realstereo")
+    from app.training.realstereo import load_split
+
+    split = load_split()
+    kitti_train = [n for n in split["train"] if n.startswith("kitti2012")][:2]
+    kitti_val = [n for n in split["val"] if n.startswith("kitti2012")][:1]
+    rooms = ["middlebury2003_teddy", "middlebury2003_cones"]
+    rng = np.random.default_rng(0)
+    rows = []
+    for name in kitti_train + kitti_val:
+        _write_scene(root, name, 12, True, rng)
+        rows.append(f"{name}\tKITTI 2012\t256\t96\tdisp_left.png\t256\t12\t12\t0.1\t0\n")
+    for name in rooms:
+        _write_scene(root, name, 9, False, rng)
+        rows.append(f"{name}\tMiddlebury\t256\t96\tdisp_left.png\t4\t9\t9\t1.0\t0\n")
+    (root / "scenes.tsv").write_text(REALSTEREO_HEADER + "".join(rows))
+    return root
+
+

@@ -92,6 +92,15 @@ class MetricAccumulator:
             self.sum_err[region] += float(err[m].sum())
         self.samples += 1
 
+    def merge(self, other: MetricAccumulator) -> None:
+        """Add another accumulator's counts (for example one computed in a worker process)."""
+        for region in REGIONS:
+            self.n[region] += other.n[region]
+            self.n_wrong[region] += other.n_wrong[region]
+            self.n_finite[region] += other.n_finite[region]
+            self.sum_err[region] += other.sum_err[region]
+        self.samples += other.samples
+
     def result(self) -> dict[str, float]:
         """d1_{all,cen,sur} (percent), epe_{all,cen,sur} (wide px), density_{...} (fraction with a finite
         prediction), n_{...} (labelled pixels) and ``samples``."""

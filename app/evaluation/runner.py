@@ -16,11 +16,31 @@ from app.inference.pipeline import Pipeline, PipelineRequest
 from app.inference.registry import ModelRegistry
 
 
-def iter_dataset(spec: str, n: int, hw: tuple[int, int] | None) -> Iterator:
+# The paper's error rates (D1-all, cen, sur %) on the KITTI 2015 validation set (Tables I, III and VI) for the
+# mode that is its row; printed beside ours on KITTI data. Its KITTI models are trained on KITTI 2015.
+PAPER_KITTI = {
+    "sm": ("MT-TW-SMNet", 12.70, 1.94, 18.99),
+    "side": ("SHG-SIDENet", 12.62, 7.31, 15.80),
+    "rgbd": ("RGBD-SHG-SIDENet(MT)", 10.37, 3.07, 14.73),
+    "rgbd_ds": ("RGBD-SHG-SIDENet(MT) + DS", 10.15, 1.94, 14.73),
+    "shg": ("+ MT-TW-SMNet + SHG", 9.84, 2.50, 14.24),
+    "full": ("MT-TW Fusion (+ SHG + DS)", 9.64, 1.94, 14.24),
+}
+
+
+def dataset_label(spec: str, sample, split: str) -> str:
+    """The table a sample is reported in: its spec, or for the real stereo folder its split and kind
+    (KITTI streets and Middlebury rooms are reported apart)."""
+    kind = sample.meta.get("kind") if sample.meta.get("dataset") == "realstereo" else None
+    return f"realstereo-{split}/{kind}" if kind else spec
+
+
+def iter_dataset(spec: str, n: int, hw: tuple[int, int] | None, split: str = "val") -> Iterator:
     """Tele-wide samples of a dataset spec: synth-test, synth-val, motorcycle, or kind:DIR.
 
     synth-val is the validation seeds at full size: for choosing between models and settings, so the test
-    split and Motorcycle stay measurements only."""
+    split and Motorcycle stay measurements only. ``realstereo:DIR`` reads the real stereo folder's fixed
+    ``split`` (train, val or all; configs/splits/realstereo.json), its real scenes only."""
     from app.training import datasets
 
     if spec in ("synth-test", "synth-val"):
@@ -32,10 +52,15 @@ def iter_dataset(spec: str, n: int, hw: tuple[int, int] | None) -> Iterator:
         yield datasets.motorcycle_sample()
     elif ":" in spec:
         kind, folder = spec.split(":", 1)
+        if kind == "realstereo":
+            from app.training.realstereo import iter_realstereo
+
+            yield from iter_realstereo(Path(folder), split, ("kitti", "middlebury"))
+            return
         readers = {"kitti": datasets.iter_kitti2015, "sceneflow": datasets.iter_sceneflow,
                    "middlebury": datasets.iter_middlebury}
         if kind not in readers:
-            raise SystemExit(f"error: unknown dataset kind {kind!r}; use one of {', '.join(readers)}")
+            raise SystemExit(f"error: unknown dataset kind {kind!r}; use one of realstereo, {', '.join(readers)}")
         yield from readers[kind](Path(folder))
     else:
         raise SystemExit(f"error: unknown dataset {spec!r}")
@@ -53,33 +78,46 @@ def methods(pipeline: Pipeline, modes: list[str], stereos: list[StereoSource]) -
 
 
 def evaluate(datasets: list[str], modes: list[str], stereos: list[StereoSource], store: Path, n: int,
-             hw: tuple[int, int] | None) -> list[dict]:
+             hw: tuple[int, int] | None, split: str = "val") -> list[dict]:
     pipeline = Pipeline(ModelRegistry.load(store))
-    table = []
+    fns = methods(pipeline, modes, stereos)
+    accs: dict[str, dict[str, MetricAccumulator]] = {}   # dataset label -> method -> metrics
+    times: dict[str, dict[str, float]] = {}
     for spec in datasets:
-        fns = methods(pipeline, modes, stereos)
-        accs = {k: MetricAccumulator() for k in fns}
-        times = dict.fromkeys(fns, 0.0)
-        for sample in iter_dataset(spec, n, hw):
+        for sample in iter_dataset(spec, n, hw, split):
+            label_ds = dataset_label(spec, sample, split)
+            acc = accs.setdefault(label_ds, {k: MetricAccumulator() for k in fns})
+            spent = times.setdefault(label_ds, dict.fromkeys(fns, 0.0))
             for label, fn in fns.items():
                 t0 = time.perf_counter()
                 pred = fn(sample)
-                times[label] += time.perf_counter() - t0
+                spent[label] += time.perf_counter() - t0
                 # every labelled pixel counts, occluded ones too, as in KITTI's disp_occ ground truth
-                accs[label].add(pred, sample.disparity, sample.rig)
-        for label, acc in accs.items():
+                acc[label].add(pred, sample.disparity, sample.rig)
+    table = []
+    for label_ds, by_method in accs.items():
+        for label, acc in by_method.items():
             r = acc.result()
-            table.append({"dataset": spec, "method": label, **{k: round(v, 3) for k, v in r.items()},
-                          "ms_per_pair": round(1000 * times[label] / max(1, r["samples"]), 1)})
+            table.append({"dataset": label_ds, "method": label, **{k: round(v, 3) for k, v in r.items()},
+                          "ms_per_pair": round(1000 * times[label_ds][label] / max(1, r["samples"]), 1)})
     return table
 
 
+def _paper_cell(row: dict) -> str:
+    paper = PAPER_KITTI.get(row["method"].split("/")[0]) if "kitti" in row["dataset"] else None
+    return f"{paper[1]:.2f} / {paper[2]:.2f} / {paper[3]:.2f} ({paper[0]})" if paper else ""
+
+
 def format_table(rows: list[dict]) -> str:
+    """One markdown table; on KITTI data a last column gives the paper's KITTI 2015 row for the same mode."""
+    paper = any("kitti" in r["dataset"] for r in rows)
     head = "| dataset | method | D1-all % | D1-cen % | D1-sur % | EPE-all px | EPE-cen | EPE-sur | ms/pair |"
-    lines = [head, "|" + "---|" * 9]
+    head += " paper, KITTI 2015 val: D1-all / cen / sur % |" if paper else ""
+    lines = [head, "|" + "---|" * (10 if paper else 9)]
     for r in rows:
-        lines.append(f"| {r['dataset']} | {r['method']} | {r['d1_all']:.2f} | {r['d1_cen']:.2f} | {r['d1_sur']:.2f} "
-                     f"| {r['epe_all']:.2f} | {r['epe_cen']:.2f} | {r['epe_sur']:.2f} | {r['ms_per_pair']:.0f} |")
+        line = (f"| {r['dataset']} | {r['method']} | {r['d1_all']:.2f} | {r['d1_cen']:.2f} | {r['d1_sur']:.2f} "
+                f"| {r['epe_all']:.2f} | {r['epe_cen']:.2f} | {r['epe_sur']:.2f} | {r['ms_per_pair']:.0f} |")
+        lines.append(line + (f" {_paper_cell(r)} |" if paper else ""))
     return "\n".join(lines)
 
 
@@ -152,7 +190,8 @@ def evaluate_cli(args) -> int:
     if unknown:
         raise SystemExit(f"error: unknown mode(s) {unknown}; choose from {', '.join(FUSION_MODES)}")
     stereos = [StereoSource(s.strip()) for s in args.stereo.split(",")]
-    rows = evaluate(args.dataset or ["synth-test", "motorcycle"], modes, stereos, args.store, args.n, args.hw)
+    rows = evaluate(args.dataset or ["synth-test", "motorcycle"], modes, stereos, args.store, args.n, args.hw,
+                    args.split)
     import shlex
 
     command = "python -m app " + " ".join(shlex.quote(a) for a in args.argv)

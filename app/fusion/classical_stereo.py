@@ -27,9 +27,11 @@ NORM_MEAN, NORM_STD = 128.0, 40.0  # grey level statistics both views are normal
 class SgbmConfig:
     """StereoSGBM settings; sizes in tele pixels unless named otherwise.
 
-    The defaults were chosen on synthetic validation data (docs/tuning.md); ``max_disparity_wide_px`` is
-    that data's 99.9th percentile inside the tele FOV and is a property of the rig and image size, so a
-    deployment should set it for its camera (it also sets SGBM's cost: numDisparities grows with it).
+    The defaults were chosen on the real train split of ``../shared/realstereo`` (KITTI 2012 streets and
+    Middlebury rooms, by the mean of their D1-all through the completion; docs/tuning.md);
+    ``max_disparity_wide_px`` is that split's 99.9th percentile inside the tele FOV (KITTI-size images,
+    about 1240 px wide). It is a property of the rig and image size, so a deployment should set it for its
+    camera (it also sets SGBM's cost: numDisparities grows with it).
 
     Attributes:
         max_disparity_wide_px: the largest disparity expected, in wide pixels; numDisparities is this times
@@ -50,17 +52,17 @@ class SgbmConfig:
         wls_lambda, wls_sigma: WLS filter parameters.
     """
 
-    max_disparity_wide_px: float = 184.0
-    block_size: int = 9
+    max_disparity_wide_px: float = 104.0
+    block_size: int = 7
     p1_per_px: int = 8
-    p2_per_px: int = 160
-    uniqueness_ratio: int = 10
-    speckle_window: int = 100
+    p2_per_px: int = 96
+    uniqueness_ratio: int = 5
+    speckle_window: int = 0
     speckle_range: int = 2
     pre_filter_cap: int = 31
-    lr_max_diff_px: float = 2.0
+    lr_max_diff_px: float = 1.0
     pad: bool = True
-    photometric: str = "meanstd"
+    photometric: str = "hist"
     use_wls: bool = False
     wls_lambda: float = 8000.0
     wls_sigma: float = 1.5

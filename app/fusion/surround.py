@@ -5,9 +5,11 @@ that has no centre estimate from the wide image and the centre estimate alone --
 
 * :func:`row_fill` -- the baseline: the nearest valid centre value in the same row.
 * :func:`background_planes` -- robust planes fitted per horizontal band to the farthest ``quantile`` of the
-  centre disparities (the background) and extended outward; the surround far from the centre is mostly
-  background. (On our synthetic validation data the best ``quantile`` was 1.0: the band's dominant plane,
-  see docs/tuning.md.)
+  centre disparities (the background) and extended outward, with a separate ground plane for the rows
+  below the tele FOV (a street's road, a room's floor); the surround far from the centre is mostly
+  background. The defaults were chosen on the real train split (KITTI 2012 streets and Middlebury rooms,
+  ``python -m app tune real``, docs/tuning.md); on it the best ``quantile`` is 1.0, the band's dominant
+  plane.
 * :func:`geodesic_fill` -- the nearest centre value along image paths that are expensive across colour
   edges, so objects cut by the tele border continue outward until their edge; beyond a geodesic distance
   cut-off the background planes are used.
@@ -50,19 +52,29 @@ class PlaneConfig:
         behind_penalty: RANSAC score penalty per point behind a hypothesis (see :func:`fit_plane_robust`).
         min_points: bands with fewer background points borrow the nearest good band's plane.
         max_points: background points per band are subsampled to this many for speed.
+        ground_rows: the fraction of the tele FOV's rows, counted from its bottom, that a separate ground
+            plane is fitted to (all their valid pixels, not a background quantile); the rows below the FOV
+            then take that plane instead of the bottom band's. A street's road and a room's floor fill the
+            bottom of the picture, and their disparity grows linearly toward the bottom edge; a band's
+            plane fitted to the background above them does not. 0 turns it off.
+        ground_slope_x: whether the ground plane keeps its fitted horizontal slope; False fits d = b y + c
+            (a level ground seen by a level rectified rig has no horizontal slope).
     """
 
     n_bands: int = 8
     quantile: float = 1.0
-    vertical: str = "plane"
-    inlier_px: float = 1.0
+    vertical: str = "constant"
+    inlier_px: float = 2.5
     ransac_iters: int = 64
-    behind_penalty: float = 0.0
+    behind_penalty: float = 1.0
     min_points: int = 30
     max_points: int = 1000
+    ground_rows: float = 0.25
+    ground_slope_x: bool = True
 
     def __post_init__(self) -> None:
-        if not (self.n_bands >= 1 and 0 < self.quantile <= 1 and self.inlier_px > 0 and self.min_points >= 3):
+        if not (self.n_bands >= 1 and 0 < self.quantile <= 1 and self.inlier_px > 0 and self.min_points >= 3
+                and 0 <= self.ground_rows <= 1):
             raise InvalidInput(f"invalid plane config {self}")
         if self.vertical not in ("plane", "constant"):
             raise InvalidInput(f"vertical must be 'plane' or 'constant', got {self.vertical!r}")
@@ -81,7 +93,7 @@ class GeodesicConfig:
     """
 
     sigma_color: float = 5.0
-    cutoff_px: float = 400.0
+    cutoff_px: float = 25.0
     scale: float = 0.5
     blur_px: float = 1.0
 
@@ -99,7 +111,7 @@ class FgsFillConfig:
         min_support: pixels whose filtered confidence is below this take the fallback (the planes).
     """
 
-    lam: float = 1000.0
+    lam: float = 100.0
     sigma_color: float = 2.0
     min_support: float = 0.02
 
@@ -236,28 +248,29 @@ def _plane_design(x: np.ndarray, y: np.ndarray) -> np.ndarray:
 
 
 def fit_plane_robust(x: np.ndarray, y: np.ndarray, d: np.ndarray, inlier_px: float, iters: int,
-                     behind_penalty: float = 0.0, seed: int = 0) -> np.ndarray | None:
+                     behind_penalty: float = 0.0, seed: int = 0, slope_x: bool = True) -> np.ndarray | None:
     """Robust plane d = a x + b y + c: RANSAC (deterministic, ``seed``) then Huber IRLS on the inliers.
 
     Hypotheses are scored by MSAC (squared residuals truncated at ``inlier_px``); a point behind a
     hypothesis (smaller disparity by more than ``inlier_px``) costs ``1 + behind_penalty`` times the
     truncation: a background surface has nothing behind it, so a nearer object that covers most of the
-    points does not win over the true background.
+    points does not win over the true background. ``slope_x=False`` fits d = b y + c (a = 0).
     Coordinates are centred internally for conditioning. Returns (a, b, c) in the caller's coordinates, or
-    None when fewer than 3 points are given.
+    None when fewer points than unknowns are given.
     """
     n = len(d)
-    if n < 3:
+    k = 3 if slope_x else 2
+    if n < k:
         return None
     mx, my = float(x.mean()), float(y.mean())
-    A = _plane_design(x - mx, y - my)
+    A = _plane_design(x - mx, y - my) if slope_x else np.stack([y - my, np.ones_like(y)], axis=-1)
     rng = np.random.default_rng(seed)
-    picks = rng.integers(0, n, size=(iters, 3))
-    systems = A[picks]  # (iters, 3, 3)
+    picks = rng.integers(0, n, size=(iters, k))
+    systems = A[picks]  # (iters, k, k)
     ok = np.abs(np.linalg.det(systems)) > 1e-6
     if ok.any():
-        hyps = np.linalg.solve(systems[ok], d[picks[ok]][..., None])[..., 0]  # (k, 3)
-        resid = d[:, None] - A @ hyps.T  # (n, k), > 0: the point is in front of the plane
+        hyps = np.linalg.solve(systems[ok], d[picks[ok]][..., None])[..., 0]  # (m, k)
+        resid = d[:, None] - A @ hyps.T  # (n, m), > 0: the point is in front of the plane
         # MSAC: truncated squared residuals, so among planes with similar inlier counts the one that fits
         # its inliers best wins (a slanted plane grazing a narrow strip loses to the flat one)
         t2 = inlier_px ** 2
@@ -265,7 +278,7 @@ def fit_plane_robust(x: np.ndarray, y: np.ndarray, d: np.ndarray, inlier_px: flo
         best = np.abs(resid[:, int(np.argmin(cost.sum(axis=0)))]) < inlier_px
     else:  # collinear samples only (e.g. a single row): fall back to all points
         best = np.ones(n, bool)
-    if best.sum() < 3:
+    if best.sum() < k:
         best = np.ones(n, bool)
     Ab, db = A[best], d[best]
     w = np.ones(len(db))
@@ -274,7 +287,7 @@ def fit_plane_robust(x: np.ndarray, y: np.ndarray, d: np.ndarray, inlier_px: flo
         p, *_ = np.linalg.lstsq(Ab * sw, db * sw[:, 0], rcond=None)
         r = np.abs(Ab @ p - db)
         w = np.minimum(1.0, inlier_px / np.maximum(r, 1e-9))  # Huber weights
-    a, b, c0 = p
+    a, b, c0 = p if slope_x else (0.0, *p)
     return np.array([a, b, c0 - a * mx - b * my])
 
 
@@ -296,15 +309,41 @@ def _band_planes(d: np.ndarray, valid: np.ndarray, rig: TeleWideRig,
             keep = np.sort(np.argpartition(vals, n_keep - 1)[:n_keep])
             ys, xs, vals = ys[keep], xs[keep], vals[keep]
         ys = ys + edges[k]
-        if len(vals) > config.max_points:  # even subsample: deterministic and spread over the band
-            sel = np.linspace(0, len(vals) - 1, config.max_points).astype(int)
-            ys, xs, vals = ys[sel], xs[sel], vals[sel]
+        sel = _spread_subsample(len(vals), config.max_points)  # deterministic and spread over the band
+        ys, xs, vals = ys[sel], xs[sel], vals[sel]
         if len(vals) >= config.min_points:
             p = fit_plane_robust(xs.astype(float), ys.astype(float), vals.astype(float),
                                  config.inlier_px, config.ransac_iters, config.behind_penalty, seed=k)
             if p is not None:
                 planes[k] = p
     return planes, (edges[:-1] + edges[1:] - 1) / 2.0
+
+
+def _spread_subsample(n: int, k: int) -> np.ndarray:
+    """``k`` indices spread evenly over ``range(n)`` (all of them when ``n <= k``): deterministic."""
+    return np.arange(n) if n <= k else np.linspace(0, n - 1, k).astype(int)
+
+
+def ground_plane(d: np.ndarray, valid: np.ndarray, rig: TeleWideRig, config: PlaneConfig) -> np.ndarray | None:
+    """The robust plane (a, b, c) of the bottom ``config.ground_rows`` of the tele FOV's valid pixels, or
+    None when it is off, has too few points, or is not a ground: its disparity must grow toward the
+    bottom of the image (b > 0), else a wall or an object fills the bottom rows and the band planes are
+    the better guess."""
+    if config.ground_rows <= 0:
+        return None
+    _, y0, _, y1 = rig.tele_rect
+    top = int(round(y1 - config.ground_rows * (y1 - y0)))
+    ys, xs = np.nonzero(valid[top:y1])
+    if len(ys) < config.min_points:
+        return None
+    vals = d[top:y1][ys, xs]
+    sel = _spread_subsample(len(vals), config.max_points)
+    ys, xs, vals = (ys[sel] + top).astype(float), xs[sel].astype(float), vals[sel].astype(float)
+    p = fit_plane_robust(xs, ys, vals, config.inlier_px, config.ransac_iters, seed=1000,
+                         slope_x=config.ground_slope_x)
+    if p is None or p[1] <= 0:
+        return None
+    return p
 
 
 def _fill_failed_bands(planes: np.ndarray) -> np.ndarray:
@@ -321,7 +360,9 @@ def background_planes(centre: np.ndarray, rig: TeleWideRig, confidence: np.ndarr
     In each of ``config.n_bands`` bands of the tele FOV's rows, the ``quantile`` of valid centre pixels
     with the smallest disparity (the farthest: background) is fitted with a plane. Each row's value is the
     linear blend of the two nearest bands' planes (by band centre), so the map has no steps between bands;
-    rows above/below the FOV use the top/bottom plane (see ``config.vertical``). Values are clipped at 0.
+    rows above/below the FOV use the top/bottom plane (see ``config.vertical``), and the rows below it the
+    ground plane when ``config.ground_rows`` asks for one and the centre shows one (:func:`ground_plane`).
+    Values are clipped at 0.
 
     Args:
         centre: (H, W) disparity, wide px, NaN = no estimate; (H, W) = rig.wide_hw.
@@ -353,6 +394,10 @@ def background_planes(centre: np.ndarray, rig: TeleWideRig, confidence: np.ndarr
         return p[:, 0:1] * xs + p[:, 1:2] * yy + p[:, 2:3]
 
     out = (1 - frac) * plane_at(lo) + frac * plane_at(hi)
+    ground = ground_plane(d, valid, rig, config)
+    if ground is not None:
+        below = slice(y1, h)
+        out[below] = ground[0] * xs + ground[1] * rows[below, None] + ground[2]
     return np.maximum(out, 0).astype(np.float32)
 
 

@@ -118,15 +118,16 @@ def load_network(version_dir: Path, manifest: Manifest | None = None) -> tuple[t
 
 def save_model(store: Path, name: str, version: str, net: torch.nn.Module, architecture: str, profile: str,
                config: dict[str, Any], preprocessing: Preprocessing, training: dict[str, Any] | None = None,
-               metrics: dict[str, Any] | None = None, notes: str = "") -> Path:
-    """Write a model version into the store (weights, manifest with sha256, model card)."""
+               metrics: dict[str, Any] | None = None, notes: str = "", licence: str = "Apache-2.0") -> Path:
+    """Write a model version into the store (weights, manifest with sha256, model card). ``licence`` is the
+    weights' licence, which the training data's terms decide (KITTI's non-commercial terms carry over)."""
     vdir = Path(store) / name / version
     vdir.mkdir(parents=True, exist_ok=True)
     state = {k: v.detach().contiguous().cpu() for k, v in net.state_dict().items()}
     save_file(state, str(vdir / WEIGHTS_FILE))
     manifest = Manifest(name=name, version=version, architecture=architecture, profile=profile, config=config,
                         preprocessing=preprocessing, sha256=sha256_file(vdir / WEIGHTS_FILE),
-                        training=training or {}, metrics=metrics or {}, notes=notes)
+                        training=training or {}, metrics=metrics or {}, licence=licence, notes=notes)
     write_manifest(vdir, manifest)
     return vdir
 

@@ -9,6 +9,7 @@ from typing import Any
 import yaml
 
 RENDERS = ("native", "full")   # how prepared samples are rendered: app.training.prepared.Rendering
+SOURCES = ("synthetic", "realstereo")  # where training scenes come from: app.training.prepared
 
 
 @dataclass(frozen=True)
@@ -22,8 +23,19 @@ class DataConfig:
 
     ``exclude_families`` leaves a cache's samples of those families out of training (validation keeps
     them all, so arms stay comparable): the data ablation of one family without a cache of its own.
-    ``camera_effects: false`` renders with ideal sensors (the camera-randomisation ablation)."""
+    ``camera_effects: false`` renders with ideal sensors (the camera-randomisation ablation).
 
+    ``source: realstereo`` trains on the real stereo folder ``root`` instead (``../shared/realstereo``): its
+    fixed train and val splits (``configs/splits/realstereo.json``) replace ``n_train``/``n_val``, each pair
+    is prepared at full size and resized to the working width like ``render: full``, and ``kind_repeat``
+    lists each training scene of a kind that many times per epoch (Middlebury has 8 rooms to KITTI's
+    124 streets). ``gray_prob`` turns that share of training images grey (KITTI 2012 is grey, users send
+    colour: one model must serve both)."""
+
+    source: str = "synthetic"
+    root: str = ""
+    kind_repeat: dict[str, int] = field(default_factory=dict)
+    gray_prob: float = 0.0
     cache_dir: str = "data/prepared"
     families: tuple[str, ...] = ("street", "indoor", "layers")
     hw: tuple[int, int] = (128, 384)
@@ -52,6 +64,7 @@ class TrainConfig:
     profile: str = "lite"
     overrides: dict[str, Any] = field(default_factory=dict)  # merged into the profile's config dict
     init: str = "scratch"                      # 'imagenet': start the image encoder from ImageNet weights
+    init_from: str = ""                        # a model_store version folder to fine-tune from (all weights)
     version: str = "0.1.0"
     run_dir: str = "runs/rgbd"
     store: str = "model_store"
@@ -81,6 +94,12 @@ class TrainConfig:
                 raise ValueError(f"TrainConfig.{name} must be one of {allowed}, got {getattr(self, name)!r}")
         if self.data.render not in RENDERS:
             raise ValueError(f"data.render must be one of {RENDERS}, got {self.data.render!r}")
+        if self.data.source not in SOURCES:
+            raise ValueError(f"data.source must be one of {SOURCES}, got {self.data.source!r}")
+        if self.data.source == "realstereo" and not self.data.root:
+            raise ValueError("data.source realstereo needs data.root, the real stereo folder")
+        if not 0 <= self.data.gray_prob <= 1:
+            raise ValueError(f"data.gray_prob must be in [0, 1], got {self.data.gray_prob}")
         if self.data.render == "full" and self.data.hw[1] != self.work_width:
             raise ValueError(f"with render: full, data.hw is the training crop and its width must be the working "
                              f"width {self.work_width}, got {self.data.hw[1]}")

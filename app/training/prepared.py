@@ -187,9 +187,58 @@ def prepare_split(cache_dir: Path, split: str, n: int, families: tuple[str, ...]
     bar.close()
 
 
+def _write_real(args) -> str:
+    path, root, scene, work_width = args
+    if path.exists():
+        return "kept"
+    from app.training.realstereo import read_real_scene
+
+    s = read_real_scene(root, scene)
+    sgbm, sgbm_conf = classical_stereo(s.wide, s.tele, s.rig, SgbmConfig())
+    completion, completion_conf = complete_surround(s.wide, sgbm, sgbm_conf, s.rig, CompletionConfig())
+    data = {**_on_work_grid(s, sgbm, sgbm_conf, completion, completion_conf, work_width),
+            "kind": np.asarray(scene.kind), "name": np.asarray(scene.name),
+            "full_w": np.int32(s.wide.shape[1]), "tele_hw": np.asarray(s.rig.tele_hw, np.int32)}
+    tmp = path.with_suffix(".tmp.npz")
+    np.savez_compressed(tmp, **data)
+    os.replace(tmp, path)
+    return "written"
+
+
+def real_split_sizes(cfg) -> tuple[int, int]:
+    """(train, val) sample counts of a ``source: realstereo`` config: the sizes of its fixed splits."""
+    from app.training.realstereo import split_scenes
+
+    return tuple(len(split_scenes(cfg.data.root, split)) for split in ("train", "val"))
+
+
+def prepare_real(cfg, workers: int = 1) -> None:
+    """Prepare both splits of the real stereo folder: sample i of a split is its i-th scene in
+    ``scenes.tsv`` order, with SGBM and the completion computed at full size with today's settings."""
+    from app.training.realstereo import split_scenes
+
+    d = cfg.data
+    rendering = Rendering("full", cfg.work_width)
+    for split in ("train", "val"):
+        scenes = split_scenes(d.root, split)
+        out = Path(d.cache_dir) / split
+        out.mkdir(parents=True, exist_ok=True)
+        jobs = [(sample_path(d.cache_dir, split, i), d.root, sc, cfg.work_width) for i, sc in enumerate(scenes)]
+        todo = [j for j in jobs if not j[0].exists()]
+        check_cache_config(Path(d.cache_dir), writing=bool(todo), rendering=rendering)
+        bar = tqdm(total=len(jobs), initial=len(jobs) - len(todo), desc=f"prepare real {split}", unit="pair")
+        with ProcessPoolExecutor(max(1, workers)) as ex:
+            for _ in ex.map(_write_real, todo):
+                bar.update()
+        bar.close()
+
+
 def prepare_data(cfg, workers: int = 1) -> None:
     """Prepare the train and val splits a :class:`~app.training.config.TrainConfig` reads."""
     d = cfg.data
+    if d.source == "realstereo":
+        prepare_real(cfg, workers)
+        return
     rendering = Rendering(d.render, cfg.work_width if d.render == "full" else 0, d.camera_effects)
     for split, n in (("train", d.n_train), ("val", d.n_val)):
         prepare_split(Path(d.cache_dir), split, n, d.families, d.hw, d.zoom, workers, rendering)

@@ -27,7 +27,7 @@ from app.nets.efficientnet_lite import PRETRAINED_SOURCE
 from app.nets.registry import build_network, network_config
 from app.training import losses
 from app.training.config import TrainConfig
-from app.training.prepared import check_cache_config, load_prepared, prepare_data, sample_path
+from app.training.prepared import check_cache_config, load_prepared, prepare_data, real_split_sizes, sample_path
 from app.training.tasks import TASKS, StepOutput
 
 
@@ -46,7 +46,8 @@ class PreparedDataset:
     """
 
     def __init__(self, cache_dir: Path, split: str, n: int, maxdisp: int, multiple: int = 1,
-                 exclude_families: tuple[str, ...] = ()) -> None:
+                 exclude_families: tuple[str, ...] = (), kind_repeat: dict[str, int] | None = None,
+                 gray_prob: float = 0.0) -> None:
         self.paths = [sample_path(cache_dir, split, i) for i in range(n)]
         missing = [p for p in self.paths if not p.exists()]
         if missing:
@@ -55,6 +56,12 @@ class PreparedDataset:
             self.paths = [p for p in self.paths if str(_field(p, "family")) not in exclude_families]
             if not self.paths:
                 raise ValueError(f"no samples of {split} are left after excluding {list(exclude_families)}")
+        # a real sample's kind (kitti, middlebury, synthetic); synthetic caches have none
+        self.kinds = [str(_field(p, "kind")) if "kind" in _members(p) else "" for p in self.paths]
+        if kind_repeat:
+            pairs = [(p, k) for p, k in zip(self.paths, self.kinds) for _ in range(int(kind_repeat.get(k, 1)))]
+            self.paths, self.kinds = [p for p, _ in pairs], [k for _, k in pairs]
+        self.gray_prob = float(gray_prob)
         self.maxdisp = maxdisp
         self.multiple = max(1, int(multiple))
         self._cache: dict[int, dict[str, torch.Tensor]] = {}
@@ -63,8 +70,9 @@ class PreparedDataset:
         return len(self.paths)
 
     def item(self, i: int) -> dict[str, torch.Tensor]:
-        if i not in self._cache:  # a few thousand small samples fit in memory; decode each once
-            z = load_prepared(self.paths[i])
+        path = self.paths[i]
+        if path not in self._cache:  # a few thousand small samples fit in memory; decode each once
+            z = load_prepared(path)
             gt = z["disparity"]
             valid = np.isfinite(gt) & (gt > 0) & (gt < self.maxdisp)
             sgbm = z["sgbm"]
@@ -80,7 +88,7 @@ class PreparedDataset:
             def none(a: np.ndarray) -> np.ndarray:
                 return np.pad(a, pad)
 
-            self._cache[i] = {
+            self._cache[path] = {
                 "wide": torch.from_numpy(edge(z["wide"])).permute(2, 0, 1).contiguous(),
                 "tele_w": torch.from_numpy(edge(z["tele_w"])).permute(2, 0, 1).contiguous(),
                 "disparity": torch.from_numpy(none(np.where(valid, gt, 0).astype(np.float32))),
@@ -90,22 +98,40 @@ class PreparedDataset:
                 "completion": torch.from_numpy(edge(np.nan_to_num(z["completion"], nan=0.0).astype(np.float32))),
                 "tele_mask": torch.from_numpy(none(tele_mask)),
                 "tele_rect": torch.tensor([x0, y0, x1, y1], dtype=torch.int64),
-                # wide px of the full-size image per px here: the synthetic tele is rendered with the wide
-                # image's full pixel count (make_sample's default), so tele_hw is the full wide size; 1 for
-                # a native render
-                "wide_px": torch.tensor(float(z["tele_hw"][1]) / w, dtype=torch.float32),
+                # wide px of the full-size image per px here: real samples record their width; the synthetic
+                # tele is rendered with the wide image's full pixel count (make_sample's default), so its
+                # tele_hw is the full wide size; 1 for a native render
+                "wide_px": torch.tensor(float(z["full_w"] if "full_w" in z else z["tele_hw"][1]) / w,
+                                        dtype=torch.float32),
             }
-        return self._cache[i]
+        return self._cache[path]
 
     def batch(self, indices, device: torch.device, crop_hw: tuple[int, int] | None = None,
               rng: np.random.Generator | None = None) -> dict[str, torch.Tensor]:
         items = [self.item(int(i)) for i in indices]
+        rng = rng or np.random.default_rng(0)
         if crop_hw is not None:
-            items = [_crop(it, crop_hw, rng or np.random.default_rng(0)) for it in items]
+            items = [_crop(it, crop_hw, rng) for it in items]
+        if self.gray_prob > 0:
+            items = [dict(it, wide=_grey(it["wide"]), tele_w=_grey(it["tele_w"])) if rng.random() < self.gray_prob
+                     else it for it in items]
         out = {k: torch.stack([it[k] for it in items]).to(device) for k in items[0]}
         out["wide"] = out["wide"].float() / 255.0
         out["tele_w"] = out["tele_w"].float() / 255.0
         return out
+
+
+def _grey(image: torch.Tensor) -> torch.Tensor:
+    """A (3, H, W) uint8 RGB image as grey in all three channels, with OpenCV's RGB2GRAY weights (a KITTI
+    2012 frame read as RGB)."""
+    w = torch.tensor([0.299, 0.587, 0.114]).view(3, 1, 1)
+    g = (image.float() * w).sum(0, keepdim=True).round().clamp(0, 255).to(image.dtype)
+    return g.expand(3, -1, -1).contiguous()
+
+
+def _members(path: Path) -> list[str]:
+    with np.load(path, allow_pickle=False) as z:
+        return list(z.files)
 
 
 def _field(path: Path, key: str) -> np.ndarray:
@@ -161,44 +187,64 @@ def step_loss(cfg: TrainConfig, out: StepOutput, batch: dict[str, torch.Tensor],
 @torch.no_grad()
 def validate(task, data: PreparedDataset, device: torch.device, seed: int) -> dict[str, float]:
     """Pixel-weighted D1 and EPE of the main output over the validation split, plus the same for the
-    classical completion (the bar a correction model has to clear).
+    classical completion (the bar a correction model has to clear). Real samples are pooled per kind and
+    the kinds averaged.
 
     Errors are measured in pixels of the full-size wide image, as the evaluation measures them: D1's
     3-pixel tolerance taken on a working grid 3x smaller than the photo would be a 9-pixel tolerance on
     the photo (it made a native 160x384 validation read 15 points better than the same model measured
     through the pipeline)."""
     task.net.eval()
-    wrong = total = 0
-    wrong_prior = 0
-    err_sum = 0.0
+    counts: dict[str, np.ndarray] = {}  # kind -> [wrong, wrong_prior, err_sum, total]
     gen = torch.Generator().manual_seed(seed)
     for i in range(len(data)):
         b = data.batch([i], device)
         pred = task(b, gen).main.disparity
         k = b["wide_px"].view(-1, 1, 1)
         gt, valid = b["disparity"] * k, b["valid"]
-        for est, acc in ((pred * k, "model"), (b["completion"] * k, "prior")):
+        c = counts.setdefault(data.kinds[i], np.zeros(4))
+        for est, col in ((pred * k, 0), (b["completion"] * k, 1)):
             e = (est - gt).abs()
-            bad = (e > 3) & (e > 0.05 * gt) & valid
-            if acc == "model":
-                wrong += int(bad.sum())
-                err_sum += float(e[valid].sum())
-            else:
-                wrong_prior += int(bad.sum())
-        total += int(valid.sum())
+            c[col] += int(((e > 3) & (e > 0.05 * gt) & valid).sum())
+            if col == 0:
+                c[2] += float(e[valid].sum())
+        c[3] += int(valid.sum())
     task.net.train()
-    return {"val_d1": wrong / max(1, total), "val_epe": err_sum / max(1, total),
-            "val_d1_completion": wrong_prior / max(1, total)}
+    # real data: the mean over kinds, so KITTI's many frames do not outvote the rooms (as the tuner scores)
+    per = {kind: c[:3] / max(1, c[3]) for kind, c in counts.items()}
+    mean = np.mean(list(per.values()), axis=0)
+    out = {"val_d1": float(mean[0]), "val_epe": float(mean[2]), "val_d1_completion": float(mean[1])}
+    if len(per) > 1:
+        out.update({f"val_d1_{kind}": float(v[0]) for kind, v in per.items()})
+    return out
 
 
 def describe_data(cfg: TrainConfig) -> str:
     """The training data in one line, for the manifest."""
     d = cfg.data
+    if d.source == "realstereo":
+        repeat = f", repeated per epoch {dict(d.kind_repeat)}" if d.kind_repeat else ""
+        return (f"real stereo pairs of {d.root} (configs/splits/realstereo.json), train split{repeat}; at full size, "
+                f"resized to width {cfg.work_width}, crops {d.hw[0]}x{d.hw[1]}, {d.gray_prob:.0%} of images grey; "
+                f"checkpoint chosen on the val split")
     size = (f"rendered at full size, resized to width {cfg.work_width}, crops {d.hw[0]}x{d.hw[1]}"
             if d.render == "full" else f"{d.hw[0]}x{d.hw[1]}")
     without = f", training without {list(d.exclude_families)}" if d.exclude_families else ""
     return (f"synthetic tele-wide scenes, families {list(d.families)}, {size}{without}, zoom {d.zoom}; "
             f"train split samples 0..{d.n_train - 1}, val 0..{d.n_val - 1} (app.synth.split_seeds)")
+
+
+def data_provenance(cfg: TrainConfig, train_data: PreparedDataset) -> dict:
+    """What a model card records about its training data: for real data the training scenes by name and the
+    licence the weights inherit from them; synthetic scenes are ours (Apache-2.0)."""
+    if cfg.data.source != "realstereo":
+        return {"training": {}, "licence": "Apache-2.0"}
+    from app.training.realstereo import split_scenes, weights_licence
+
+    scenes = split_scenes(cfg.data.root, "train")
+    return {"training": {"scenes": [s.name for s in scenes],
+                         "validation_scenes": [s.name for s in split_scenes(cfg.data.root, "val")]},
+            "licence": weights_licence({s.kind for s in scenes})}
 
 
 def _reads_completion(cfg: TrainConfig, net_cfg: dict) -> bool:
@@ -234,12 +280,17 @@ def train(cfg: TrainConfig, resume: bool = False, max_minutes: float | None = No
     ckpt = run / "last.pt"
     resuming = resume and ckpt.exists()
     net = build_network(cfg.architecture, net_cfg)
-    if cfg.init == "imagenet" and not resuming:  # a checkpoint holds the encoder's trained weights
+    if cfg.init == "imagenet" and not resuming and not cfg.init_from:  # a checkpoint holds the trained weights
         net.init_pretrained()
+    if cfg.init_from and not resuming:  # fine-tuning: the same architecture, every weight from the store
+        source, _ = load_network(Path(cfg.init_from))
+        net.load_state_dict(source.state_dict())
     net = net.to(device).train()
     maxdisp, multiple = int(net.cfg.maxdisp), int(net.cfg.input_multiple)
-    train_data = PreparedDataset(Path(d.cache_dir), "train", d.n_train, maxdisp, multiple, d.exclude_families)
-    val_data = PreparedDataset(Path(d.cache_dir), "val", d.n_val, maxdisp, multiple)
+    n_train, n_val = real_split_sizes(cfg) if d.source == "realstereo" else (d.n_train, d.n_val)
+    train_data = PreparedDataset(Path(d.cache_dir), "train", n_train, maxdisp, multiple, d.exclude_families,
+                                 d.kind_repeat, d.gray_prob)
+    val_data = PreparedDataset(Path(d.cache_dir), "val", n_val, maxdisp, multiple)
     crop_hw = tuple(d.hw) if d.render == "full" else None
     task = TASKS[cfg.architecture](cfg, net, _load_upstream(cfg, device))
     opt = torch.optim.AdamW(net.parameters(), lr=cfg.lr, weight_decay=cfg.weight_decay)
@@ -265,6 +316,8 @@ def train(cfg: TrainConfig, resume: bool = False, max_minutes: float | None = No
                     "best": json.dumps(best), "elapsed_s": elapsed}, tmp)
         tmp.replace(ckpt)
 
+    provenance = data_provenance(cfg, train_data)
+
     def export(metrics: dict[str, float]) -> None:
         save_model(Path(cfg.store), cfg.name, cfg.version, net, cfg.architecture, cfg.profile, net_cfg,
                    Preprocessing(cfg.work_width, maxdisp, multiple, prior_completion=(
@@ -272,11 +325,12 @@ def train(cfg: TrainConfig, resume: bool = False, max_minutes: float | None = No
                    training={"data": describe_data(cfg),
                              "steps": step, "batch_size": cfg.batch_size, "lr": cfg.lr, "loss": cfg.loss.kind,
                              "sparse_source": cfg.sparse_source, "seed": cfg.seed,
-                             "init": PRETRAINED_SOURCE if cfg.init == "imagenet" else "random",
+                             "init": (f"fine-tuned from {cfg.init_from}" if cfg.init_from else
+                                      PRETRAINED_SOURCE if cfg.init == "imagenet" else "random"),
                              "command": f"python -m app train --config {config_path or '<config.yaml>'} --resume",
                              "hardware": f"{platform.machine()} {device.type}, {cfg.threads} threads",
-                             "train_minutes": round(elapsed / 60, 1)},
-                   metrics={k: round(v, 4) for k, v in metrics.items()})
+                             "train_minutes": round(elapsed / 60, 1), **provenance["training"]},
+                   metrics={k: round(v, 4) for k, v in metrics.items()}, licence=provenance["licence"])
 
     t_start = time.time() - elapsed
     bar = tqdm(total=cfg.steps, initial=step, desc=f"train {cfg.name}", unit="step", file=sys.stdout)
@@ -300,6 +354,7 @@ def train(cfg: TrainConfig, resume: bool = False, max_minutes: float | None = No
         val = {}
         if step % cfg.val_every == 0 or step == cfg.steps:
             val = validate(task, val_data, device, cfg.seed)
+            tqdm.write(f"step {step}: " + ", ".join(f"{k} {v:.4f}" for k, v in val.items()))
             if val["val_d1"] < best["val_d1"]:
                 best = dict(val, step=step)
                 export(val)

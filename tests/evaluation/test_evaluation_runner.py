@@ -51,3 +51,19 @@ def test_paper_findings_are_checked_with_their_numbers():
     lines = paper_findings(rows)
     assert "does not hold" in lines[2] and "`rgbd/learned`" in lines[2] and "does not hold" in lines[3]
     assert paper_findings(rows[:2]) == []  # a missing mode: nothing to check
+
+
+def test_realstereo_val_is_reported_per_kind_beside_the_paper(fake_realstereo, tiny_store, tmp_path, capsys):
+    md = tmp_path / "real.md"
+    assert main(["evaluate", "--dataset", f"realstereo:{fake_realstereo}", "--split", "val", "--modes", "prop",
+                 "--stereo", "classical", "--store", str(tiny_store), "--markdown", str(md)]) == 0
+    table = capsys.readouterr().out
+    assert "| realstereo-val/kitti | prop/classical |" in table
+    assert "| realstereo-val/middlebury | prop/classical |" in table
+    report = md.read_text()
+    assert "## realstereo-val/kitti (1 samples)" in report and "## realstereo-val/middlebury (1 samples)" in report
+    assert "paper, KITTI 2015 val" in report
+    # the train split is not evaluated when val is asked for
+    assert main(["evaluate", "--dataset", f"realstereo:{fake_realstereo}", "--split", "train", "--modes", "prop",
+                 "--stereo", "classical", "--store", str(tiny_store)]) == 0
+    assert "| realstereo-train/kitti | sgbm+rowfill |" in capsys.readouterr().out

@@ -138,3 +138,67 @@ def test_unknown_config_keys_are_refused(tmp_path):
     p.write_text("name: a\narchitecture: shg-fusion\nstepz: 3\n")
     with pytest.raises(ValueError, match="stepz"):
         load_train_config(p)
+
+
+def _real_cfg(tmp: Path, root: Path, steps: int = 4, **data) -> TrainConfig:
+    real = DataConfig(source="realstereo", root=str(root), cache_dir=str(tmp / "prepared_real"), hw=(32, 128),
+                      render="full", **data)
+    return TrainConfig(name="rgbd-shg-sidenet", architecture="rgbd-shg-sidenet", profile="tiny",
+                       overrides={"sparse_channel": True, "validity_channel": True, "prior_channel": True},
+                       run_dir=str(tmp / "run"), store=str(tmp / "store"), steps=steps, batch_size=2, lr=1e-3,
+                       warmup_steps=1, val_every=2, log_every=1, threads=1, device="cpu", work_width=128,
+                       sparse_source="sgbm", data=real)
+
+
+def test_training_on_real_pairs_selects_by_kind(tmp_path, fake_realstereo):
+    """A real-data run prepares the fixed splits as the service sees them and validates per kind."""
+    cfg = _real_cfg(tmp_path, fake_realstereo, kind_repeat={"middlebury": 3}, gray_prob=1.0)
+    train(cfg)
+    (vdir,) = latest_versions(tmp_path / "store").values()
+    manifest = ModelRegistry.load(tmp_path / "store").get("rgbd-shg-sidenet").manifest
+    assert "real stereo pairs" in manifest.training["data"] and "val split" in manifest.training["data"]
+    assert {"val_d1_kitti", "val_d1_middlebury"} <= set(manifest.metrics)
+    assert manifest.preprocessing.prior_completion is not None
+    data = PreparedDataset(Path(cfg.data.cache_dir), "train", 3, maxdisp=64, multiple=16,
+                           kind_repeat={"middlebury": 3}, gray_prob=1.0)
+    assert sorted(data.kinds) == ["kitti", "kitti", "middlebury", "middlebury", "middlebury"]
+    room = data.kinds.index("middlebury")
+    colour = data.item(room)["wide"]
+    assert not torch.equal(colour[0], colour[2])  # the room is stored in colour ...
+    wide = data.batch([room], torch.device("cpu"), (32, 128), np.random.default_rng(0))["wide"][0]
+    assert torch.equal(wide[0], wide[1]) and torch.equal(wide[1], wide[2])  # ... and trained grey
+    # the width the errors are scaled by is the full-size photo's, not the tele crop's
+    assert float(data.item(0)["wide_px"]) == pytest.approx(256 / 128)
+
+
+def test_fine_tuning_starts_from_the_stored_weights(tmp_path, fake_realstereo):
+    first = _real_cfg(tmp_path / "a", fake_realstereo, steps=2)
+    train(first)
+    (vdir,) = latest_versions(Path(first.store)).values()
+    tuned = replace(_real_cfg(tmp_path / "b", fake_realstereo, steps=1), init_from=str(vdir), lr=0.0)
+    train(tuned)
+    (tuned_dir,) = latest_versions(Path(tuned.store)).values()
+    before, after = load_file(vdir / "model.safetensors"), load_file(tuned_dir / "model.safetensors")
+    assert before.keys() == after.keys()
+    # with lr 0 only batch-norm statistics move: every learned weight is the stored model's
+    learned = [k for k in before if "running_" not in k and "num_batches" not in k]
+    assert learned and all(torch.equal(before[k], after[k]) for k in learned)
+    fresh = build_network("rgbd-shg-sidenet", dict(tuned.overrides, **_tiny_rgbd_config()))
+    assert not all(torch.equal(fresh.state_dict()[k], after[k]) for k in learned)
+
+
+def _tiny_rgbd_config() -> dict:
+    from app.nets.registry import network_config
+
+    return network_config("rgbd-shg-sidenet", "tiny").to_dict()
+
+
+def test_real_training_records_its_scenes_and_inherits_kittis_licence(tmp_path, fake_realstereo):
+    cfg = _real_cfg(tmp_path, fake_realstereo, steps=2)
+    train(cfg)
+    manifest = ModelRegistry.load(tmp_path / "store").get("rgbd-shg-sidenet").manifest
+    assert len(manifest.training["scenes"]) == 3 and "middlebury2003_teddy" in manifest.training["scenes"]
+    assert manifest.training["validation_scenes"][-1] == "middlebury2003_cones"
+    assert manifest.licence.startswith("CC BY-NC-SA 3.0") and "Middlebury" in manifest.licence
+    card = (next(iter(latest_versions(tmp_path / "store").values())) / "MODEL_CARD.md").read_text()
+    assert "non-commercial" in card and "middlebury2003_teddy" in card
