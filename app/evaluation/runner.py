@@ -78,7 +78,9 @@ def methods(pipeline: Pipeline, modes: list[str], stereos: list[StereoSource]) -
 
 
 def evaluate(datasets: list[str], modes: list[str], stereos: list[StereoSource], store: Path, n: int,
-             hw: tuple[int, int] | None, split: str = "val") -> list[dict]:
+             hw: tuple[int, int] | None, split: str = "val", per_scene: bool = False) -> list[dict]:
+    """Rows of D1/EPE per dataset (real data: per split and kind) and method; with ``per_scene`` also one
+    row per real scene, labelled ``dataset:scene``, for targets that must hold on every scene."""
     pipeline = Pipeline(ModelRegistry.load(store))
     fns = methods(pipeline, modes, stereos)
     accs: dict[str, dict[str, MetricAccumulator]] = {}   # dataset label -> method -> metrics
@@ -86,14 +88,19 @@ def evaluate(datasets: list[str], modes: list[str], stereos: list[StereoSource],
     for spec in datasets:
         for sample in iter_dataset(spec, n, hw, split):
             label_ds = dataset_label(spec, sample, split)
-            acc = accs.setdefault(label_ds, {k: MetricAccumulator() for k in fns})
-            spent = times.setdefault(label_ds, dict.fromkeys(fns, 0.0))
+            real = label_ds != spec  # a scene of the real stereo folder
+            groups = [label_ds] + ([f"{label_ds}:{sample.name}"] if per_scene and real else [])
+            for g in groups:
+                accs.setdefault(g, {k: MetricAccumulator() for k in fns})
+                times.setdefault(g, dict.fromkeys(fns, 0.0))
             for label, fn in fns.items():
                 t0 = time.perf_counter()
                 pred = fn(sample)
-                spent[label] += time.perf_counter() - t0
-                # every labelled pixel counts, occluded ones too, as in KITTI's disp_occ ground truth
-                acc[label].add(pred, sample.disparity, sample.rig)
+                spent = time.perf_counter() - t0
+                for g in groups:
+                    times[g][label] += spent
+                    # every labelled pixel counts, occluded ones too, as in KITTI's disp_occ ground truth
+                    accs[g][label].add(pred, sample.disparity, sample.rig)
     table = []
     for label_ds, by_method in accs.items():
         for label, acc in by_method.items():
@@ -191,7 +198,7 @@ def evaluate_cli(args) -> int:
         raise SystemExit(f"error: unknown mode(s) {unknown}; choose from {', '.join(FUSION_MODES)}")
     stereos = [StereoSource(s.strip()) for s in args.stereo.split(",")]
     rows = evaluate(args.dataset or ["synth-test", "motorcycle"], modes, stereos, args.store, args.n, args.hw,
-                    args.split)
+                    args.split, args.per_scene)
     import shlex
 
     command = "python -m app " + " ".join(shlex.quote(a) for a in args.argv)

@@ -22,7 +22,7 @@ from pathlib import Path
 
 from app.evaluation import MetricAccumulator
 from app.fusion.classical_stereo import SgbmConfig, classical_stereo
-from app.fusion.surround import CompletionConfig, complete_surround
+from app.fusion.surround import CompletionConfig, FgsFillConfig, GeodesicConfig, PlaneConfig, complete_surround
 from app.fusion.tune import Pair, best_of, grid, max_disparity
 
 REAL_KINDS = ("kitti", "middlebury")
@@ -34,6 +34,21 @@ PLANE_GRID = {"n_bands": (3, 4, 8), "inlier_px": (1.0, 1.5, 2.5), "quantile": (1
 PLANE_GRID_2 = {"vertical": ("plane", "constant"), "ground_slope_x": (True, False), "behind_penalty": (0.0, 1.0)}
 GEODESIC_GRID = {"sigma_color": (5.0, 10.0, 20.0), "cutoff_px": (25.0, 50.0, 100.0, 200.0)}
 FGS_GRID = {"lam": (100.0, 1000.0), "sigma_color": (2.0, 8.0)}
+# Last stage: closing the tele FOV's holes by row before the method's fill changes what the geodesic fill
+# has left to do (only the seam), so its cut-off is searched again with it.
+HOLES_GRID = {"centre_holes": ("method", "row"), "cutoff_px": (6.0, 9.0, 12.0, 16.0, 25.0)}
+
+# The search starts from the round-5 defaults (chosen on synthetic data; docs/tuning.md), written out so a
+# rerun reproduces round 6 whatever today's defaults are.
+START_SGBM = SgbmConfig(max_disparity_wide_px=184.0, block_size=9, p1_per_px=8, p2_per_px=160, uniqueness_ratio=10,
+                        speckle_window=100, speckle_range=2, pre_filter_cap=31, lr_max_diff_px=2.0, pad=True,
+                        photometric="meanstd", use_wls=False)
+START_COMPLETION = CompletionConfig(
+    method="geodesic", centre_holes="method",
+    planes=PlaneConfig(n_bands=8, quantile=1.0, vertical="plane", inlier_px=1.0, ransac_iters=64, behind_penalty=0.0,
+                       min_points=30, max_points=1000, ground_rows=0.0, ground_slope_x=True),
+    geodesic=GeodesicConfig(sigma_color=5.0, cutoff_px=400.0, scale=0.5, blur_px=1.0),
+    fgs=FgsFillConfig(lam=1000.0, sigma_color=2.0, min_support=0.02), decay_px=50.0, plane_confidence=0.1)
 
 # Worker state: the pairs are forked into the pool once, so each job sends only its settings.
 _PAIRS: list[Pair] = []
@@ -95,14 +110,14 @@ def tune_real(root: str | Path, workers: int = 2) -> tuple[SgbmConfig, Completio
     """The staged search on the train split; prints every stage's table and the winners."""
     t0 = time.perf_counter()
     pairs = realstereo_pairs(root, "train")
-    sgbm = dataclasses.replace(SgbmConfig(), max_disparity_wide_px=max_disparity(pairs))
+    sgbm = dataclasses.replace(START_SGBM, max_disparity_wide_px=max_disparity(pairs))
     print(f"{len(pairs)} train pairs ({', '.join(f'{k}: {sum(p.name.startswith(k) for p in pairs)}' for k in REAL_KINDS)}); "
           f"SGBM range {sgbm.max_disparity_wide_px} wide px")
     scorer = RealScorer(pairs, workers)
-    completion = CompletionConfig()
+    completion = START_COMPLETION
     try:
         planes_only = dataclasses.replace(completion, method="planes")
-        _print_per_kind("start (today's defaults, planes)", scorer.objective(sgbm, planes_only))
+        _print_per_kind("start (round-5 defaults, planes)", scorer.objective(sgbm, planes_only))
         sgbm, _ = best_of(grid(sgbm, SGBM_GRID), lambda c: scorer.objective(c, planes_only), "d1_all",
                           list(SGBM_GRID), "SGBM, stage 1 (planes completion)")
         sgbm, _ = best_of(grid(sgbm, SGBM_GRID_2), lambda c: scorer.objective(c, planes_only), "d1_all",
@@ -125,6 +140,11 @@ def tune_real(root: str | Path, workers: int = 2) -> tuple[SgbmConfig, Completio
         methods = [dataclasses.replace(completion, method=m) for m in ("row", "planes", "geodesic", "fgs")]
         completion, _ = best_of(methods, lambda c: scorer.objective(sgbm, c), "d1_all", ["method"],
                                 "completion method")
+        holes = [dataclasses.replace(completion, centre_holes=h, geodesic=dataclasses.replace(completion.geodesic,
+                                                                                              cutoff_px=cut))
+                 for h in HOLES_GRID["centre_holes"] for cut in HOLES_GRID["cutoff_px"]]
+        completion, _ = best_of(holes, lambda c: scorer.objective(sgbm, c), "d1_all", ["centre_holes", "geodesic"],
+                                "the tele FOV's holes closed by row (x geodesic cut-off 6, 9, 12, 16, 25 px)")
         _print_per_kind("winner", scorer.objective(sgbm, completion))
     finally:
         scorer.close()

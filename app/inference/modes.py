@@ -11,9 +11,10 @@ class StereoSource(str, Enum):
     classical = "classical"  # OpenCV StereoSGBM at tele resolution, T convention
 
 
-# The mode a request gets when it names none: `full`, which beats `prop` and row fill on the synthetic test
-# split and on the real photograph we can score (Middlebury Motorcycle; README, accuracy), when its models
-# are loaded; otherwise `prop`, which needs no trained model with stereo=classical and beats row fill on both.
+# The mode a request gets when it names none: `full`, which has the lowest mean of KITTI's and Middlebury's
+# D1 on the real validation split (README, accuracy: it wins on streets and loses to `prop` on rooms), when
+# its models are loaded; otherwise `prop`, which needs no trained model with stereo=classical and beats row
+# fill on both kinds of real scene.
 DEFAULT_MODE = "full"
 FALLBACK_MODE = "prop"
 

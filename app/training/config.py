@@ -50,11 +50,13 @@ class DataConfig:
 @dataclass(frozen=True)
 class LossConfig:
     """kind: 'huber' (the paper: Huber, delta 1) or 'huber_d1' (Huber plus the smooth D1 surrogate).
-    ``d1_weight`` weighs the surrogate; ``side_weight`` is the paper's alpha for MT-TW-SMNet."""
+    ``d1_weight`` weighs the surrogate; ``side_weight`` is the paper's alpha for MT-TW-SMNet;
+    ``full_size_px`` takes Huber's delta and D1's threshold in full-size pixels, as the metric does."""
 
     kind: str = "huber"
     d1_weight: float = 1.0
     side_weight: float = 1.0
+    full_size_px: bool = False   # measure the loss in the full-size photo's pixels (see losses.output_loss)
 
 
 @dataclass(frozen=True)
@@ -84,12 +86,16 @@ class TrainConfig:
     surround_sample_prob: float = 0.0          # rgbd: chance a sample also gets 12 % surround samples
     upstream: dict[str, str] = field(default_factory=dict)   # shg-fusion: model_store names of its inputs
     stereo_source: str = "learned"             # shg-fusion: MT-TW-SMNet's map, SGBM's completion or 'mixed'
+    # what validation scores: the network's 'output' over the whole image, or the 'decision' the pipeline
+    # makes from it (SGBM where it matched inside the tele FOV, the output elsewhere: rgbd_ds and full)
+    validate_as: str = "output"
     data: DataConfig = field(default_factory=DataConfig)
     loss: LossConfig = field(default_factory=LossConfig)
 
     def __post_init__(self) -> None:
         for name, allowed in (("init", ("scratch", "imagenet")), ("sparse_source", ("gt", "sgbm")),
-                              ("stereo_source", ("learned", "classical", "mixed"))):
+                              ("stereo_source", ("learned", "classical", "mixed")),
+                              ("validate_as", ("output", "decision"))):
             if getattr(self, name) not in allowed:
                 raise ValueError(f"TrainConfig.{name} must be one of {allowed}, got {getattr(self, name)!r}")
         if self.data.render not in RENDERS:

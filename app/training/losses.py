@@ -112,15 +112,18 @@ def pixel_loss(pred: Tensor, gt: Tensor, mask: Tensor, kind: str = "huber", d1_w
 
 def output_loss(out: NetOutput, gt: Tensor, valid: Tensor | None = None, *, maxdisp: float | None = None,
                 kind: str = "huber", d1_weight: float = 1.0, weights: Sequence[float] = PSMNET_WEIGHTS,
-                tau: float = D1_TAU_PX) -> Tensor:
+                tau: float = D1_TAU_PX, scale: Tensor | None = None) -> Tensor:
     """Weighted sum over ``out.intermediates`` of :func:`pixel_loss` against gt (B, H, W) px.
 
     ``maxdisp`` (the network's ``cfg.maxdisp``) drops gt beyond the range the network can express;
-    None keeps all positive finite gt.
+    None keeps all positive finite gt. ``scale`` (B, 1, 1), full-size pixels per working pixel, measures
+    the loss in the full-size photo's pixels, where D1's 3-px threshold is taken: on a working grid 3x
+    smaller than the photo the same threshold would be a 9-px one.
     """
     mask = labelled_mask(gt, valid, maxdisp)
     ws = intermediate_weights(len(out.intermediates), weights)
-    return sum((w * pixel_loss(est, gt, mask, kind, d1_weight, tau)
+    k = 1.0 if scale is None else scale
+    return sum((w * pixel_loss(est * k, gt * k, mask, kind, d1_weight, tau)
                 for w, est in zip(ws, out.intermediates)), start=gt.new_zeros(()))
 
 

@@ -177,7 +177,8 @@ def lr_at(cfg: TrainConfig, step: int) -> float:
 def step_loss(cfg: TrainConfig, out: StepOutput, batch: dict[str, torch.Tensor], maxdisp: int) -> torch.Tensor:
     """The main output's loss, plus alpha times the SIDE branch's for MT-TW-SMNet (paper Eq. 5)."""
     gt, valid = batch["disparity"], batch["valid"]
-    kw = {"maxdisp": maxdisp, "kind": cfg.loss.kind, "d1_weight": cfg.loss.d1_weight}
+    kw = {"maxdisp": maxdisp, "kind": cfg.loss.kind, "d1_weight": cfg.loss.d1_weight,
+          "scale": batch["wide_px"].view(-1, 1, 1) if cfg.loss.full_size_px else None}
     loss = losses.output_loss(out.main, gt, valid, **kw)
     if out.extra is not None:
         loss = loss + cfg.loss.side_weight * losses.output_loss(out.extra, gt, valid, **kw)
@@ -185,10 +186,12 @@ def step_loss(cfg: TrainConfig, out: StepOutput, batch: dict[str, torch.Tensor],
 
 
 @torch.no_grad()
-def validate(task, data: PreparedDataset, device: torch.device, seed: int) -> dict[str, float]:
+def validate(task, data: PreparedDataset, device: torch.device, seed: int,
+             validate_as: str = "output") -> dict[str, float]:
     """Pixel-weighted D1 and EPE of the main output over the validation split, plus the same for the
     classical completion (the bar a correction model has to clear). Real samples are pooled per kind and
-    the kinds averaged.
+    the kinds averaged. ``validate_as="decision"`` scores the pipeline's decision selection instead of the
+    bare output: SGBM's matches inside the tele FOV, the network everywhere else.
 
     Errors are measured in pixels of the full-size wide image, as the evaluation measures them: D1's
     3-pixel tolerance taken on a working grid 3x smaller than the photo would be a 9-pixel tolerance on
@@ -200,6 +203,8 @@ def validate(task, data: PreparedDataset, device: torch.device, seed: int) -> di
     for i in range(len(data)):
         b = data.batch([i], device)
         pred = task(b, gen).main.disparity
+        if validate_as == "decision":  # what rgbd_ds and full answer: SGBM where it matched in the tele FOV
+            pred = torch.where(b["tele_mask"] & b["sgbm_valid"], b["sgbm"], pred)
         k = b["wide_px"].view(-1, 1, 1)
         gt, valid = b["disparity"] * k, b["valid"]
         c = counts.setdefault(data.kinds[i], np.zeros(4))
@@ -333,6 +338,11 @@ def train(cfg: TrainConfig, resume: bool = False, max_minutes: float | None = No
                    metrics={k: round(v, 4) for k, v in metrics.items()}, licence=provenance["licence"])
 
     t_start = time.time() - elapsed
+    if cfg.init_from and step == 0:  # the starting point is a candidate: fine-tuning may only make it worse
+        val = validate(task, val_data, device, cfg.seed, cfg.validate_as)
+        print("step 0 (the fine-tuning start): " + ", ".join(f"{k} {v:.4f}" for k, v in val.items()))
+        best = dict(val, step=0)
+        export(val)
     bar = tqdm(total=cfg.steps, initial=step, desc=f"train {cfg.name}", unit="step", file=sys.stdout)
     running = []
     while step < cfg.steps:
@@ -353,7 +363,7 @@ def train(cfg: TrainConfig, resume: bool = False, max_minutes: float | None = No
         bar.update()
         val = {}
         if step % cfg.val_every == 0 or step == cfg.steps:
-            val = validate(task, val_data, device, cfg.seed)
+            val = validate(task, val_data, device, cfg.seed, cfg.validate_as)
             tqdm.write(f"step {step}: " + ", ".join(f"{k} {v:.4f}" for k, v in val.items()))
             if val["val_d1"] < best["val_d1"]:
                 best = dict(val, step=step)

@@ -3,7 +3,8 @@
 # the RGBD output with the classical completion of SGBM, exactly as `full` does with stereo=classical (the
 # default source). Only the classical path is trained: the learned stereo source loses to SGBM on real
 # data (docs/models.md), and a mixed run would recompute the completion of MT-TW-SMNet's centre per sample.
-# The checkpoint is chosen on the real val split. KITTI is CC BY-NC-SA 3.0: non-commercial use only.
+# The checkpoint is chosen on the real val split (the decision, as `full` answers); the 0.3.0 start is a
+# candidate too (step 0). Loss in full-size pixels. KITTI is CC BY-NC-SA 3.0: non-commercial use only.
 # Train / resume:  python -m app train --config configs/train/shg_real.yaml --resume
 name: shg-fusion
 architecture: shg-fusion
@@ -14,7 +15,7 @@ version: 0.4.0
 run_dir: runs/shg_real
 store: model_store
 seed: 0
-steps: 800
+steps: 400
 batch_size: 4
 lr: 0.0005
 warmup_steps: 50
@@ -23,6 +24,7 @@ threads: 1
 work_width: 384
 upstream: {rgbd-shg-sidenet: rgbd-shg-sidenet}
 stereo_source: classical
-data: {source: realstereo, root: ../shared/realstereo, cache_dir: data/prepared_real, hw: [128, 384], render: full,
-       kind_repeat: {middlebury: 4}, gray_prob: 0.5}
-loss: {kind: huber_d1, d1_weight: 1.0}
+validate_as: decision
+data: {source: realstereo, root: ../shared/realstereo, cache_dir: data/prepared_real_r6, hw: [128, 384], render: full,
+       kind_repeat: {middlebury: 2}, gray_prob: 0.5}
+loss: {kind: huber_d1, d1_weight: 1.0, full_size_px: true}

@@ -65,5 +65,9 @@ def test_realstereo_val_is_reported_per_kind_beside_the_paper(fake_realstereo, t
     assert "paper, KITTI 2015 val" in report
     # the train split is not evaluated when val is asked for
     assert main(["evaluate", "--dataset", f"realstereo:{fake_realstereo}", "--split", "train", "--modes", "prop",
-                 "--stereo", "classical", "--store", str(tiny_store)]) == 0
-    assert "| realstereo-train/kitti | sgbm+rowfill |" in capsys.readouterr().out
+                 "--stereo", "classical", "--store", str(tiny_store), "--per-scene"]) == 0
+    out = capsys.readouterr().out
+    assert "| realstereo-train/kitti | sgbm+rowfill |" in out
+    # one row per scene too, for targets that must hold on every scene
+    assert "| realstereo-train/middlebury:middlebury2003_teddy | prop/classical |" in out
+    assert out.count("| realstereo-train/kitti:kitti2012_") == 2 * 3  # two frames x three methods

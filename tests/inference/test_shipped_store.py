@@ -1,31 +1,52 @@
-"""The models we ship: they load with verified checksums, and on the real Motorcycle pair the default mode
-beats the no-model `prop` mode, as the README's accuracy table says."""
+"""The models we ship: they load with verified checksums and answer densely, and on the real validation
+split (where a checkout has ``../shared/realstereo``) the default mode is what the README says it is: better
+than the no-model `prop` mode by the selection metric, and better than per-row fill on streets and on rooms."""
 
 from pathlib import Path
 
 import numpy as np
+import pytest
 
 from app.evaluation.metrics import MetricAccumulator
+from app.fusion.classical_stereo import classical_stereo
+from app.fusion.surround import row_fill
 from app.inference.modes import DEFAULT_MODE, FALLBACK_MODE
 from app.inference.pipeline import Pipeline, PipelineRequest
 from app.inference.registry import ModelRegistry
 from app.training.datasets import motorcycle_sample
 
 STORE = Path(__file__).resolve().parents[2] / "model_store"
+REAL_ROOT = Path(__file__).resolve().parents[2].parent / "shared" / "realstereo"
 
 
-def test_every_shipped_model_loads_and_the_default_mode_beats_prop_on_motorcycle():
+def test_every_shipped_model_loads_and_the_default_mode_answers_densely():
     registry = ModelRegistry.load(STORE)
     cards = registry.cards()
     assert {c.name for c in cards} == {"mt-tw-smnet", "rgbd-shg-sidenet", "shg-fusion"}
     assert all(c.loaded for c in cards), [(c.name, c.error) for c in cards if not c.loaded]
-    pipeline = Pipeline(registry)
     s = motorcycle_sample()
-    d1 = {}
-    for mode in (DEFAULT_MODE, FALLBACK_MODE):
-        out = pipeline.run(PipelineRequest(s.wide, s.tele, s.rig, mode, "classical")).disparity
-        assert out.shape == s.disparity.shape and np.isfinite(out).mean() > 0.99
-        acc = MetricAccumulator()
-        acc.add(out, s.disparity, s.rig)
-        d1[mode] = acc.result()["d1_all"]
-    assert d1[DEFAULT_MODE] < d1[FALLBACK_MODE], d1
+    out = Pipeline(registry).run(PipelineRequest(s.wide, s.tele, s.rig, DEFAULT_MODE, "classical")).disparity
+    assert out.shape == s.disparity.shape and np.isfinite(out).mean() > 0.99
+
+
+@pytest.mark.slow
+@pytest.mark.skipif(not (REAL_ROOT / "scenes.tsv").exists(), reason="../shared/realstereo is absent")
+def test_on_real_validation_data_the_default_beats_prop_and_row_fill():
+    from app.training.realstereo import iter_realstereo
+
+    pipeline = Pipeline(ModelRegistry.load(STORE))
+    accs: dict[tuple[str, str], MetricAccumulator] = {}
+    for s in iter_realstereo(REAL_ROOT, "val", ("kitti", "middlebury")):
+        kind = s.meta["kind"]
+        answers = {m: pipeline.run(PipelineRequest(s.wide, s.tele, s.rig, m, "classical")).disparity
+                   for m in (DEFAULT_MODE, FALLBACK_MODE)}
+        centre, conf = classical_stereo(s.wide, s.tele, s.rig)
+        answers["row"] = row_fill(centre, s.rig, conf)[0]
+        for method, pred in answers.items():
+            accs.setdefault((kind, method), MetricAccumulator()).add(pred, s.disparity, s.rig)
+    d1 = {key: acc.result()["d1_all"] for key, acc in accs.items()}
+    kinds = ("kitti", "middlebury")
+    mean = {m: np.mean([d1[(k, m)] for k in kinds]) for m in (DEFAULT_MODE, FALLBACK_MODE)}
+    assert mean[DEFAULT_MODE] < mean[FALLBACK_MODE], d1
+    for kind in kinds:
+        assert d1[(kind, DEFAULT_MODE)] < d1[(kind, "row")], d1
