@@ -341,6 +341,7 @@ def build_parser() -> argparse.ArgumentParser:
                         "stereo folder, with --split), kitti:DIR, sceneflow:DIR or middlebury:DIR (repeatable)")
     p.add_argument("--split", default="val", choices=("train", "val", "all"),
                    help="realstereo:DIR: which fixed split (configs/splits/realstereo.json); select on val")
+    p.add_argument("--per-scene", action="store_true", help="realstereo: also one row per scene (dataset:scene)")
     p.add_argument("--modes", default="all", help="comma-separated fusion modes, or 'all'")
     p.add_argument("--stereo", default="learned,classical")
     p.add_argument("--n", type=int, default=24, help="synthetic test samples")
