@@ -56,6 +56,36 @@ paths:
           - 310,93,931,281
           title: Tele Rect
         description: The tele FOV as 'x0,y0,x1,y1' in wide pixels, half-open; overrides zoom.
+      - name: rig
+        in: query
+        required: false
+        schema:
+          anyOf:
+          - $ref: '#/components/schemas/RigMode'
+          - type: 'null'
+          description: 'nominal (default): the tele FOV is tele_rect, else the centred W/zoom x H/zoom rectangle.
+            auto: estimate its scale, roll and vertical offset from the two images (around that nominal rig) and
+            rectify the tele before stereo; the X-Tele-Rig header says what was found. An estimate that cannot be
+            trusted answers 422 saying why (pass tele_rect then). docs/rig.md.'
+          title: Rig
+        description: 'nominal (default): the tele FOV is tele_rect, else the centred W/zoom x H/zoom rectangle.
+          auto: estimate its scale, roll and vertical offset from the two images (around that nominal rig) and rectify
+          the tele before stereo; the X-Tele-Rig header says what was found. An estimate that cannot be trusted
+          answers 422 saying why (pass tele_rect then). docs/rig.md.'
+      - name: tele_x0
+        in: query
+        required: false
+        schema:
+          anyOf:
+          - type: number
+          - type: 'null'
+          description: 'rig=auto only: the left edge of the tele FOV at infinity in wide pixels (a per-device calibration).
+            The horizontal offset cannot be seen in one pair; without it the nominal centred one is kept unless
+            points at infinity disprove it.'
+          title: Tele X0
+        description: 'rig=auto only: the left edge of the tele FOV at infinity in wide pixels (a per-device calibration).
+          The horizontal offset cannot be seen in one pair; without it the nominal centred one is kept unless points
+          at infinity disprove it.'
       - name: format
         in: query
         required: false
@@ -144,6 +174,12 @@ paths:
               description: inline, with a filename such as disparity.png, depth.npy or bokeh.jpg.
               schema:
                 type: string
+            X-Tele-Rig:
+              description: 'The rig the answer was computed with, as compact JSON (the TeleRig schema): source (centred,
+                rect or auto), rect (x0,y0,x1,y1 wide px, half-open), zoom, rotation_deg, corners_px and, for rig=auto,
+                the estimate (inliers, residual_px, model, x_source, ...).'
+              schema:
+                type: string
           content:
             image/png:
               schema:
@@ -171,7 +207,7 @@ paths:
               schema:
                 $ref: '#/components/schemas/Problem'
         '413':
-          description: Upload over the byte limit, or an image declaring more pixels than the limit
+          description: Request body over the byte limit, or an image declaring more pixels than the limit
           content:
             application/problem+json:
               schema:
@@ -183,19 +219,20 @@ paths:
               schema:
                 $ref: '#/components/schemas/Problem'
         '422':
-          description: Invalid parameters or images
+          description: Invalid parameters, images or body (also a body that cannot be parsed)
           content:
             application/problem+json:
               schema:
                 $ref: '#/components/schemas/Problem'
         '500':
-          description: Internal error or a worker crashed while running the request
+          description: Internal error; a poison input (the request killed the worker running it and, retried once,
+            a second one); or a worker died while the service was stopping
           content:
             application/problem+json:
               schema:
                 $ref: '#/components/schemas/Problem'
         '503':
-          description: Queue full (see Retry-After) or not ready
+          description: Queue full, or the service is stopping (see Retry-After)
           content:
             application/problem+json:
               schema:
@@ -290,6 +327,36 @@ paths:
           - 310,93,931,281
           title: Tele Rect
         description: The tele FOV as 'x0,y0,x1,y1' in wide pixels, half-open; overrides zoom.
+      - name: rig
+        in: query
+        required: false
+        schema:
+          anyOf:
+          - $ref: '#/components/schemas/RigMode'
+          - type: 'null'
+          description: 'nominal (default): the tele FOV is tele_rect, else the centred W/zoom x H/zoom rectangle.
+            auto: estimate its scale, roll and vertical offset from the two images (around that nominal rig) and
+            rectify the tele before stereo; the X-Tele-Rig header says what was found. An estimate that cannot be
+            trusted answers 422 saying why (pass tele_rect then). docs/rig.md.'
+          title: Rig
+        description: 'nominal (default): the tele FOV is tele_rect, else the centred W/zoom x H/zoom rectangle.
+          auto: estimate its scale, roll and vertical offset from the two images (around that nominal rig) and rectify
+          the tele before stereo; the X-Tele-Rig header says what was found. An estimate that cannot be trusted
+          answers 422 saying why (pass tele_rect then). docs/rig.md.'
+      - name: tele_x0
+        in: query
+        required: false
+        schema:
+          anyOf:
+          - type: number
+          - type: 'null'
+          description: 'rig=auto only: the left edge of the tele FOV at infinity in wide pixels (a per-device calibration).
+            The horizontal offset cannot be seen in one pair; without it the nominal centred one is kept unless
+            points at infinity disprove it.'
+          title: Tele X0
+        description: 'rig=auto only: the left edge of the tele FOV at infinity in wide pixels (a per-device calibration).
+          The horizontal offset cannot be seen in one pair; without it the nominal centred one is kept unless points
+          at infinity disprove it.'
       - name: format
         in: query
         required: false
@@ -333,6 +400,12 @@ paths:
               description: inline, with a filename such as disparity.png, depth.npy or bokeh.jpg.
               schema:
                 type: string
+            X-Tele-Rig:
+              description: 'The rig the answer was computed with, as compact JSON (the TeleRig schema): source (centred,
+                rect or auto), rect (x0,y0,x1,y1 wide px, half-open), zoom, rotation_deg, corners_px and, for rig=auto,
+                the estimate (inliers, residual_px, model, x_source, ...).'
+              schema:
+                type: string
             X-Disparity-Source:
               description: computed (from tele) or upload (the disparity sent).
               schema:
@@ -353,7 +426,7 @@ paths:
               schema:
                 $ref: '#/components/schemas/Problem'
         '413':
-          description: Upload over the byte limit, or an image declaring more pixels than the limit
+          description: Request body over the byte limit, or an image declaring more pixels than the limit
           content:
             application/problem+json:
               schema:
@@ -365,19 +438,20 @@ paths:
               schema:
                 $ref: '#/components/schemas/Problem'
         '422':
-          description: Invalid parameters or images
+          description: Invalid parameters, images or body (also a body that cannot be parsed)
           content:
             application/problem+json:
               schema:
                 $ref: '#/components/schemas/Problem'
         '500':
-          description: Internal error or a worker crashed while running the request
+          description: Internal error; a poison input (the request killed the worker running it and, retried once,
+            a second one); or a worker died while the service was stopping
           content:
             application/problem+json:
               schema:
                 $ref: '#/components/schemas/Problem'
         '503':
-          description: Queue full (see Retry-After) or not ready
+          description: Queue full, or the service is stopping (see Retry-After)
           content:
             application/problem+json:
               schema:
@@ -401,6 +475,13 @@ paths:
             application/json:
               schema:
                 $ref: '#/components/schemas/FusionModesOut'
+        '500':
+          description: Internal error; a poison input (the request killed the worker running it and, retried once,
+            a second one); or a worker died while the service was stopping
+          content:
+            application/problem+json:
+              schema:
+                $ref: '#/components/schemas/Problem'
   /v1/fusion-modes/default:
     put:
       tags:
@@ -426,8 +507,21 @@ paths:
             application/problem+json:
               schema:
                 $ref: '#/components/schemas/Problem'
+        '413':
+          description: Request body over the byte limit, or an image declaring more pixels than the limit
+          content:
+            application/problem+json:
+              schema:
+                $ref: '#/components/schemas/Problem'
         '422':
-          description: Invalid parameters or images
+          description: Invalid parameters, images or body (also a body that cannot be parsed)
+          content:
+            application/problem+json:
+              schema:
+                $ref: '#/components/schemas/Problem'
+        '500':
+          description: Internal error; a poison input (the request killed the worker running it and, retried once,
+            a second one); or a worker died while the service was stopping
           content:
             application/problem+json:
               schema:
@@ -445,6 +539,13 @@ paths:
             application/json:
               schema:
                 $ref: '#/components/schemas/ModelsOut'
+        '500':
+          description: Internal error; a poison input (the request killed the worker running it and, retried once,
+            a second one); or a worker died while the service was stopping
+          content:
+            application/problem+json:
+              schema:
+                $ref: '#/components/schemas/Problem'
   /healthz:
     get:
       tags:
@@ -458,11 +559,18 @@ paths:
             application/json:
               schema:
                 $ref: '#/components/schemas/Health'
+        '500':
+          description: Internal error; a poison input (the request killed the worker running it and, retried once,
+            a second one); or a worker died while the service was stopping
+          content:
+            application/problem+json:
+              schema:
+                $ref: '#/components/schemas/Problem'
   /readyz:
     get:
       tags:
       - health
-      summary: 'Readiness: every worker has loaded and warmed its models'
+      summary: 'Readiness: every worker has loaded and verified its models, and the service is not stopping'
       operationId: readyz_readyz_get
       responses:
         '200':
@@ -472,11 +580,18 @@ paths:
               schema:
                 $ref: '#/components/schemas/Readiness'
         '503':
-          description: Workers are starting or being replaced
+          description: Workers are starting or being replaced, or the service is stopping
           content:
-            application/json:
+            application/problem+json:
               schema:
-                $ref: '#/components/schemas/Readiness'
+                $ref: '#/components/schemas/NotReady'
+        '500':
+          description: Internal error; a poison input (the request killed the worker running it and, retried once,
+            a second one); or a worker died while the service was stopping
+          content:
+            application/problem+json:
+              schema:
+                $ref: '#/components/schemas/Problem'
   /metrics:
     get:
       tags:
@@ -490,6 +605,13 @@ paths:
             text/plain:
               schema:
                 type: string
+        '500':
+          description: Internal error; a poison input (the request killed the worker running it and, retried once,
+            a second one); or a worker died while the service was stopping
+          content:
+            application/problem+json:
+              schema:
+                $ref: '#/components/schemas/Problem'
 components:
   schemas:
     Body_post_bokeh_v1_bokeh_post:
@@ -733,6 +855,12 @@ components:
       - queue_depth
       - busy
       title: Readiness
+    RigMode:
+      type: string
+      enum:
+      - nominal
+      - auto
+      title: RigMode
     StereoAvailabilityOut:
       properties:
         available:
@@ -782,6 +910,13 @@ components:
           - type: string
           - type: 'null'
           title: Error
+        request_id:
+          anyOf:
+          - type: string
+          - type: 'null'
+          title: Request Id
+          description: The request the worker runs now; null when idle, and on Ray (Serve does not say which replica
+            runs which request).
       type: object
       required:
       - index
@@ -833,6 +968,221 @@ components:
       - detail
       title: Problem
       type: object
+    NotReady:
+      description: '/readyz while not ready (starting, replacing a worker, stopping): a 503 problem whose extension
+
+        members are the readiness fields.'
+      properties:
+        type:
+          title: Type
+          type: string
+        title:
+          title: Title
+          type: string
+        status:
+          title: Status
+          type: integer
+        detail:
+          title: Detail
+          type: string
+        instance:
+          anyOf:
+          - type: string
+          - type: 'null'
+          default: null
+          title: Instance
+        request_id:
+          anyOf:
+          - type: string
+          - type: 'null'
+          default: null
+          title: Request Id
+        errors:
+          anyOf:
+          - items:
+              additionalProperties: true
+              type: object
+            type: array
+          - type: 'null'
+          default: null
+          title: Errors
+        ready:
+          title: Ready
+          type: boolean
+        workers:
+          items:
+            $ref: '#/components/schemas/WorkerOut'
+          title: Workers
+          type: array
+        queue_depth:
+          title: Queue Depth
+          type: integer
+        busy:
+          title: Busy
+          type: integer
+      required:
+      - type
+      - title
+      - status
+      - detail
+      - ready
+      - workers
+      - queue_depth
+      - busy
+      title: NotReady
+      type: object
+    RigSigma:
+      properties:
+        edge_px:
+          description: Predicted 1-sigma error of the tele's top and bottom edges, wide px.
+          title: Edge Px
+          type: number
+        scale:
+          description: Predicted 1-sigma error of the scale, relative.
+          title: Scale
+          type: number
+        rotation_deg:
+          description: Predicted 1-sigma error of the roll, degrees.
+          title: Rotation Deg
+          type: number
+      required:
+      - edge_px
+      - scale
+      - rotation_deg
+      title: RigSigma
+      type: object
+    TeleRig:
+      description: 'Where the tele FOV lies in the wide image: the rig the answer was computed with (also the X-Tele-Rig
+
+        header). For rig=auto, the estimate behind it (docs/rig.md).'
+      properties:
+        source:
+          description: centred (W/zoom x H/zoom), rect (the tele_rect sent) or auto (estimated).
+          title: Source
+          type: string
+        rect:
+          description: 'x0, y0, x1, y1 in wide pixels, half-open: the rectangle the tele was computed on (rectified
+            onto it for rig=auto).'
+          items:
+            type: integer
+          title: Rect
+          type: array
+        tele_hw:
+          description: Height and width of the tele image the matchers saw.
+          items:
+            type: integer
+          title: Tele Hw
+          type: array
+        zoom:
+          description: Wide FOV over tele FOV along x.
+          title: Zoom
+          type: number
+        rotation_deg:
+          description: The tele's roll against the wide rows (clockwise on screen > 0).
+          title: Rotation Deg
+          type: number
+        rect_px:
+          description: The tele FOV with its roll undone, x0, y0, x1, y1 wide px, unrounded.
+          items:
+            type: number
+          title: Rect Px
+          type: array
+        corners_px:
+          description: The tele FOV's corners in wide px, clockwise from top-left.
+          items:
+            items:
+              type: number
+            type: array
+          title: Corners Px
+          type: array
+        model:
+          anyOf:
+          - type: string
+          - type: 'null'
+          default: null
+          description: 'auto: similarity, or homography when the similarity left a large residual.'
+          title: Model
+        x_source:
+          anyOf:
+          - type: string
+          - type: 'null'
+          default: null
+          description: 'auto: where the horizontal offset came from: nominal, client (tele_x0 or tele_rect) or scene
+            (points at infinity).'
+          title: X Source
+        matches:
+          anyOf:
+          - type: integer
+          - type: 'null'
+          default: null
+          description: 'auto: feature matches that passed the ratio test.'
+          title: Matches
+        inliers:
+          anyOf:
+          - type: integer
+          - type: 'null'
+          default: null
+          description: 'auto: matches the fit explains.'
+          title: Inliers
+        residual_px:
+          anyOf:
+          - type: number
+          - type: 'null'
+          default: null
+          description: 'auto: RMS vertical residual of the inliers, wide px.'
+          title: Residual Px
+        similarity_residual_px:
+          anyOf:
+          - type: number
+          - type: 'null'
+          default: null
+          title: Similarity Residual Px
+        sigma:
+          anyOf:
+          - $ref: '#/components/schemas/RigSigma'
+          - type: 'null'
+          default: null
+        centre_px:
+          anyOf:
+          - items:
+              type: number
+            type: array
+          - type: 'null'
+          default: null
+          title: Centre Px
+        scale:
+          anyOf:
+          - type: number
+          - type: 'null'
+          default: null
+          description: 'auto: wide pixels per tele pixel.'
+          title: Scale
+        tele_to_wide:
+          anyOf:
+          - items:
+              type: number
+            type: array
+          - type: 'null'
+          default: null
+          description: 'auto: the 3x3 map at infinity, row-major, tele px -> wide px.'
+          title: Tele To Wide
+        time_ms:
+          anyOf:
+          - type: number
+          - type: 'null'
+          default: null
+          description: 'auto: estimation and rectification time.'
+          title: Time Ms
+      required:
+      - source
+      - rect
+      - tele_hw
+      - zoom
+      - rotation_deg
+      - rect_px
+      - corners_px
+      title: TeleRig
+      type: object
     MapSummary:
       description: 'format=json: statistics of the map over its valid pixels, and where the time went.'
       properties:
@@ -847,6 +1197,12 @@ components:
             type: string
           title: Models
           type: array
+        rig:
+          anyOf:
+          - $ref: '#/components/schemas/TeleRig'
+          - type: 'null'
+          default: null
+          description: The rig the answer was computed with.
         output:
           title: Output
           type: string

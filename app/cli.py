@@ -1,6 +1,6 @@
 """The command line: the only place that parses arguments.
 
-    python -m app predict  --wide W.png --tele T.png --out OUT [--mode full] [--stereo learned|classical] ...
+    python -m app predict  --wide W.png --tele T.png --out OUT [--mode full] [--stereo learned|classical] [--rig auto] ...
     python -m app bokeh    --wide W.png (--tele T.png | --disparity D.npy|D.png) --focus X,Y --out OUT.jpg
     python -m app serve    [--host 127.0.0.1] [--port 8000] [--engine local|ray] [--serve-config YAML]
     python -m app synth    --split train --n 2000 --hw 192x640 --out data/synth
@@ -63,17 +63,22 @@ def _pipeline(store: Path):
 
 
 def _run_pipeline(args):
+    import json
+
     from app.errors import TeleWideError
-    from app.geometry import TeleWideRig
+    from app.geometry.rig_estimation import resolve_rig
     from app.inference.pipeline import PipelineRequest
 
     wide, tele = _read_image(args.wide), _read_image(args.tele)
     try:
-        rig = TeleWideRig.for_images(wide.shape[:2], tele.shape[:2], args.zoom, args.tele_rect)
+        resolved = resolve_rig(wide, tele, args.zoom, args.tele_rect, args.rig, args.tele_x0)
+        rig = resolved.rig
+        if args.rig == "auto":  # say where the tele was found, as the service's X-Tele-Rig does
+            print("tele rig: " + json.dumps(resolved.to_dict(), separators=(",", ":")))
         pipeline = _pipeline(args.store)
         args.mode = args.mode or pipeline.default_mode()
         stereo = pipeline.default_stereo(args.mode) if args.stereo == "auto" else args.stereo
-        result = pipeline.run(PipelineRequest(wide, tele, rig, args.mode, stereo))
+        result = pipeline.run(PipelineRequest(wide, resolved.tele, rig, args.mode, stereo))
     except TeleWideError as exc:
         raise SystemExit(f"error: {exc}") from None
     except ValueError as exc:  # RigError and friends
@@ -153,10 +158,9 @@ def cmd_serve(args) -> int:
                              "pip install -c constraints.txt '.[ray]'") from None
 
         return serve_forever(args.host, args.port, args.serve_config, args.store)
-    import uvicorn
+    from app.deploy.local import main as serve_local
 
-    uvicorn.run("app.main:create_app", factory=True, host=args.host, port=args.port, log_level=args.log_level)
-    return 0
+    serve_local(args.host, args.port, args.log_level)
 
 
 def cmd_synth(args) -> int:
@@ -270,6 +274,11 @@ def _add_pair_args(p: argparse.ArgumentParser) -> None:
                    help="auto: classical when the mode can run with it, else learned")
     p.add_argument("--zoom", type=float, default=2.0)
     p.add_argument("--tele-rect", type=_rect, default=None, help="x0,y0,x1,y1 of the tele FOV in wide pixels")
+    p.add_argument("--rig", default="nominal", choices=["nominal", "auto"],
+                   help="nominal: --tele-rect, else the centred W/zoom rectangle; auto: estimate scale, roll and "
+                        "vertical offset from the images around it and rectify the tele (docs/rig.md)")
+    p.add_argument("--tele-x0", type=float, default=None,
+                   help="with --rig auto: the tele FOV's left edge at infinity, wide px (a calibration)")
     p.add_argument("--store", type=Path, default=DEFAULT_STORE, help="model store folder")
 
 

@@ -46,5 +46,10 @@ class WorkerCrashed(TeleWideError):
     """The worker running a job died; the job is lost, the worker is replaced."""
 
 
+class PoisonInput(WorkerCrashed):
+    """A job killed the worker that ran it and, retried once on a fresh worker, killed that one too; it is
+    not retried again."""
+
+
 __all__ = ["TeleWideError", "InvalidInput", "UnsupportedMedia", "PayloadTooLarge", "ModelUnavailable",
-           "ModelIntegrityError", "Overloaded", "JobTimeout", "WorkerCrashed", "RigError"]
+           "ModelIntegrityError", "Overloaded", "JobTimeout", "WorkerCrashed", "PoisonInput", "RigError"]

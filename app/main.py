@@ -5,9 +5,10 @@ metrics; the lifespan loads and verifies the model registry, starts the job runn
 and on shutdown stops the runner.
 
 The job runner is how a job reaches a model, and the only thing that differs between hosts. On one
-machine it is the worker pool (:func:`worker_pool_runner`: processes that each load and warm the models;
-/readyz says when they are done; on shutdown they finish their jobs). On Ray Serve it is a deployment
-handle (:mod:`app.deploy.ray_serve`). Routes, schemas, validation and errors are the same code on both.
+machine it is the worker pool (:func:`worker_pool_runner`: processes that each load and verify the
+models; /readyz says when they are done; on shutdown they finish their jobs), served by
+:mod:`app.deploy.local`. On Ray Serve it is a deployment handle (:mod:`app.deploy.ray_serve`). Routes,
+schemas, validation and errors are the same code on both.
 """
 
 from __future__ import annotations
@@ -24,7 +25,7 @@ from app.api.main import api_router, root_router
 from app.api.metrics import ServiceMetrics
 from app.api.middleware import BodyLimitMiddleware, RequestContextMiddleware
 from app.api.problems import install_problem_handlers
-from app.api.schemas import MapSummary, Problem
+from app.api.schemas import MapSummary, NotReady, Problem
 from app.settings import Settings
 
 log = logging.getLogger("app.main")
@@ -51,7 +52,7 @@ def worker_pool_runner(execute: Callable[[Any, Any], Any] | None = None) -> Runn
         from app.inference import jobs
         from app.inference.worker_pool import WorkerPool, WorkerSpec
 
-        spec = WorkerSpec(str(settings.model_store.resolve()), settings.threads_per_worker, settings.warmup,
+        spec = WorkerSpec(str(settings.model_store.resolve()), settings.worker_threads, settings.warmup,
                           settings.log_level, execute=execute or jobs.execute)
         pool = WorkerPool(spec, settings.workers, settings.queue_size, settings.start_method)
         pool.start()
@@ -73,11 +74,13 @@ async def lifespan(app: FastAPI):
     settings: Settings = app.state.settings
     jsonlog.configure(settings.log_level)
     store = settings.model_store.resolve()
-    registry = await asyncio.to_thread(ModelRegistry.load, store)
-    cards = registry.cards()
-    log.info("model store %s: %d loaded, %d refused", store, sum(c.loaded for c in cards),
-             sum(not c.loaded for c in cards), extra={"models": [c.tag for c in cards if c.loaded]})
+    # The runner first: its workers boot (imports, model load, warm-up) while this process loads the
+    # registry it validates requests with, instead of after it.
     async with app.state.runner(settings) as runner:
+        registry = await asyncio.to_thread(ModelRegistry.load, store)
+        cards = registry.cards()
+        log.info("model store %s: %d loaded, %d refused", store, sum(c.loaded for c in cards),
+                 sum(not c.loaded for c in cards), extra={"models": [c.tag for c in cards if c.loaded]})
         service = InferenceService(settings, registry, runner)
         if not any(m.available for m in service.fusion_modes() if m.name == settings.default_mode):
             log.warning("the default mode %r cannot run with the loaded models; requests without a mode get "
@@ -87,6 +90,7 @@ async def lifespan(app: FastAPI):
         try:
             yield
         finally:
+            service.drain()  # a worker that dies from here on is not replaced
             app.state.metrics.bind_pool(lambda: None)
 
 
@@ -96,8 +100,11 @@ def _openapi(app: FastAPI) -> Callable[[], dict[str, Any]]:
             schema = get_openapi(title=app.title, version=app.version, description=app.description,
                                  routes=app.routes)
             components = schema.setdefault("components", {}).setdefault("schemas", {})
-            for model in (Problem, MapSummary):
-                components[model.__name__] = model.model_json_schema(ref_template="#/components/schemas/{model}")
+            for model in (Problem, NotReady, MapSummary):
+                doc = model.model_json_schema(ref_template="#/components/schemas/{model}")
+                for name, nested in doc.pop("$defs", {}).items():  # e.g. WorkerOut, already a component
+                    components.setdefault(name, nested)
+                components[model.__name__] = doc
             app.openapi_schema = schema
         return app.openapi_schema
     return build

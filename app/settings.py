@@ -10,13 +10,13 @@ from __future__ import annotations
 import logging
 import math
 import multiprocessing
-import os
 from pathlib import Path
 from typing import Literal
 
 from pydantic import Field, field_validator, model_validator
 from pydantic_settings import BaseSettings, SettingsConfigDict
 
+from app.inference.cpu_budget import available_cpus, threads_per_worker
 from app.inference.modes import DEFAULT_MODE, FUSION_MODES
 
 log = logging.getLogger(__name__)
@@ -31,12 +31,14 @@ class Settings(BaseSettings):
     model_config = SettingsConfigDict(env_prefix="TW_", extra="forbid", frozen=True)
 
     model_store: Path = Field(DEFAULT_MODEL_STORE, description="The model store folder (model_store/<name>/<version>/).")
-    # One worker with two threads on the 2-core target: one copy of the models in memory, and a
-    # single request uses both cores (convolutions and the classical stages are multi-threaded), which
-    # halves the latency a client sees. Two single-threaded workers trade that for throughput under
-    # load and for crash isolation; set TW_WORKERS=2 TW_THREADS_PER_WORKER=1 for that.
+    # One worker with every available CPU as its threads: one copy of the models in memory, and a single
+    # request uses all the cores (convolutions and the classical stages are multi-threaded), which cuts
+    # the latency a client sees. Several single-threaded workers trade that for throughput under load and
+    # for crash isolation; set e.g. TW_WORKERS=2 (the threads follow) for that.
     workers: int = Field(1, ge=1, le=64, description="Worker processes; each loads every model once.")
-    threads_per_worker: int = Field(2, ge=1, le=256, description="torch/OpenCV threads inside each worker.")
+    threads_per_worker: int | None = Field(
+        None, ge=1, le=256, description="torch/OpenCV threads inside each worker; unset: the CPUs available to "
+                                        "the process (affinity and cgroup quota) divided by the workers.")
     queue_size: int = Field(8, ge=0, le=10_000,
                             description="Jobs that may wait for a free worker; one more gets 503 at once.")
     request_timeout_s: float = Field(60.0, gt=0, le=3600,
@@ -55,9 +57,11 @@ class Settings(BaseSettings):
                                  "MT-TW-SMNet (docs/models.md).")
     start_method: Literal["spawn", "forkserver", "fork"] = Field(
         "spawn", description="multiprocessing start method of the workers (spawn: no inherited torch state).")
-    warmup: bool = Field(True, description="Each worker runs every available mode once before it is ready.")
+    warmup: bool = Field(True, description="Each worker runs each pipeline stage once on a small pair, and checks "
+                                           "the answer, before it is ready.")
     shutdown_grace_s: float = Field(10.0, ge=0, le=600,
-                                    description="How long a worker may finish its job when the service stops.")
+                                    description="On SIGTERM/SIGINT, how long the jobs already accepted may take to "
+                                                "finish before the workers are killed.")
     log_level: Literal["DEBUG", "INFO", "WARNING", "ERROR"] = "INFO"
 
     @field_validator("default_mode")
@@ -88,8 +92,13 @@ class Settings(BaseSettings):
         # a store someone named and that is not there is a typo, so it is refused.
         if "model_store" in self.model_fields_set and not self.model_store.is_dir():
             raise ValueError(f"model_store {str(self.model_store)!r} is not a folder")
-        cores = os.cpu_count() or 1
-        if self.workers * self.threads_per_worker > 2 * cores:
-            log.warning("workers x threads_per_worker = %d oversubscribes the %d cores",
-                        self.workers * self.threads_per_worker, cores)
+        cpus = available_cpus()
+        if self.workers * self.worker_threads > cpus:
+            log.warning("workers x threads_per_worker = %d x %d oversubscribes the %d CPUs available to this "
+                        "process; under load the threads wait for each other", self.workers, self.worker_threads, cpus)
         return self
+
+    @property
+    def worker_threads(self) -> int:
+        """torch/OpenCV threads per worker: ``threads_per_worker``, or an equal share of the available CPUs."""
+        return self.threads_per_worker or threads_per_worker(self.workers)

@@ -60,6 +60,32 @@ def test_bokeh_reuses_a_disparity(pair_files, tmp_path, pair):
               "--out", str(out)])
 
 
+def test_rig_auto_finds_a_perturbed_tele_and_refuses_a_flat_one(tmp_path, empty_store, capsys):
+    import json
+
+    from skimage.data import stereo_motorcycle
+
+    from app.geometry.tele_mapping import perturbed_map, render_tele
+    from app.training.datasets import motorcycle_sample
+
+    s = motorcycle_sample()
+    tele = render_tele(np.ascontiguousarray(stereo_motorcycle()[1]), perturbed_map(s.rig, 0.97, -0.5, 6.0),
+                       s.rig.tele_hw)
+    w, t, out = tmp_path / "w.png", tmp_path / "t.png", tmp_path / "d.npy"
+    cv2.imwrite(str(w), cv2.cvtColor(s.wide, cv2.COLOR_RGB2BGR))
+    cv2.imwrite(str(t), cv2.cvtColor(tele, cv2.COLOR_RGB2BGR))
+    args = ["predict", "--wide", str(w), "--tele", str(t), "--out", str(out), "--mode", "sm", "--stereo",
+            "classical", "--store", str(empty_store), "--rig", "auto"]
+    assert main(args) == 0
+    line = next(x for x in capsys.readouterr().out.splitlines() if x.startswith("tele rig: "))
+    rig = json.loads(line.removeprefix("tele rig: "))
+    assert rig["source"] == "auto" and rig["scale"] == pytest.approx(0.97, rel=0.002)
+    assert rig["rotation_deg"] == pytest.approx(-0.5, abs=0.05)
+    cv2.imwrite(str(t), np.full((250, 370, 3), 90, np.uint8))
+    with pytest.raises(SystemExit, match="tele_rect"):
+        main(args)
+
+
 def test_module_entry_point_prints_help():
     r = subprocess.run([sys.executable, "-m", "app", "--help"], capture_output=True, text=True, timeout=60)
     assert r.returncode == 0 and "predict" in r.stdout and "serve" in r.stdout

@@ -6,7 +6,7 @@ from __future__ import annotations
 
 from typing import Callable
 
-from prometheus_client import CollectorRegistry, Counter, Histogram, generate_latest
+from prometheus_client import CollectorRegistry, Counter, Gauge, Histogram, generate_latest
 from prometheus_client.core import CounterMetricFamily, GaugeMetricFamily
 
 from app.inference.worker_pool import PoolStatus
@@ -33,9 +33,11 @@ class _PoolCollector:
                                 value=sum(1 for w in st.workers if w.state in ("ready", "busy")))
         yield GaugeMetricFamily("tw_workers", "Configured worker processes", value=len(st.workers))
         jobs = CounterMetricFamily("tw_jobs", "Jobs by outcome: completed, failed (domain or internal error), "
-                                   "crashed (worker died), expired (skipped by a worker after the deadline), "
-                                   "dropped (removed from the queue after a timeout)", labels=["outcome"])
-        for k in ("completed", "failed", "crashed", "expired", "dropped"):
+                                   "crashed (the worker running it died), retried (run again after a crash), "
+                                   "poisoned (killed a second worker; answered 500), expired (skipped by a "
+                                   "worker after the deadline), dropped (removed from the queue after a "
+                                   "timeout)", labels=["outcome"])
+        for k in ("completed", "failed", "crashed", "retried", "poisoned", "expired", "dropped"):
             jobs.add_metric([k], st.counters.get(k, 0))
         yield jobs
         yield CounterMetricFamily("tw_rejections", "Jobs refused at once because the queue was full",
@@ -51,6 +53,11 @@ class ServiceMetrics:
                                 registry=self.registry)
         self.latency = Histogram("tw_request_duration_seconds", "HTTP request latency", ["endpoint", "mode"],
                                  buckets=LATENCY_BUCKETS, registry=self.registry)
+        #: API requests received and not answered yet (health and metrics scrapes not counted): what a stop
+        #: waits for on Ray, where the jobs are the replicas' and the answers still pass this process.
+        self.requests_in_flight = 0
+        Gauge("tw_requests_in_flight", "API requests received and not answered yet",
+              registry=self.registry).set_function(lambda: self.requests_in_flight)
         self._status: Callable[[], PoolStatus | None] = lambda: None
         self.registry.register(_PoolCollector(lambda: self._status()))
 

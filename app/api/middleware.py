@@ -19,8 +19,13 @@ from app.services.jsonlog import request_id_var
 access_log = logging.getLogger("app.access")
 
 REQUEST_ID_HEADER = "x-request-id"
+# Probes and scrapes: not "requests in flight" that a stop should wait for.
+UNCOUNTED_PATHS = frozenset({"/healthz", "/readyz", "/metrics"})
 _VALID_REQUEST_ID = re.compile(r"^[A-Za-z0-9._:\-=]{1,128}$")
 TOO_LARGE = ProblemKind(413, "payload-too-large", "Payload too large")
+# Only these carry a body that a route reads (the uploads, the default mode), and only their operations
+# document 413; a body sent with GET is never read.
+BODY_METHODS = frozenset({"POST", "PUT", "PATCH"})
 
 
 def _header(scope: Scope, name: bytes) -> str | None:
@@ -48,6 +53,9 @@ class RequestContextMiddleware:
         token = request_id_var.set(rid)
         info: dict[str, Any] = {"status": 500, "mode": None}
         t0 = time.perf_counter()
+        counted = scope.get("path", "") not in UNCOUNTED_PATHS
+        if counted:
+            self.metrics.requests_in_flight += 1
 
         async def send_wrapper(message: Message) -> None:
             if message["type"] == "http.response.start":
@@ -63,6 +71,8 @@ class RequestContextMiddleware:
         try:
             await self.app(scope, receive, send_wrapper)
         finally:
+            if counted:
+                self.metrics.requests_in_flight -= 1
             duration = time.perf_counter() - t0
             # No route has path parameters, so a matched request's path is its route's path (and the
             # label set stays bounded); anything unmatched shares one label.
@@ -105,7 +115,7 @@ class BodyLimitMiddleware:
         await send({"type": "http.response.body", "body": body})
 
     async def __call__(self, scope: Scope, receive: Receive, send: Send) -> None:
-        if scope["type"] != "http":
+        if scope["type"] != "http" or scope.get("method") not in BODY_METHODS:
             await self.app(scope, receive, send)
             return
         declared = _header(scope, b"content-length")

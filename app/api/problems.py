@@ -16,7 +16,7 @@ from fastapi.responses import JSONResponse
 from starlette.exceptions import HTTPException as StarletteHTTPException
 
 from app.errors import (InvalidInput, JobTimeout, ModelIntegrityError, ModelUnavailable, Overloaded,
-                        PayloadTooLarge, RigError, TeleWideError, UnsupportedMedia, WorkerCrashed)
+                        PayloadTooLarge, PoisonInput, RigError, TeleWideError, UnsupportedMedia, WorkerCrashed)
 
 log = logging.getLogger(__name__)
 
@@ -46,11 +46,13 @@ DOMAIN_PROBLEMS: tuple[tuple[type[Exception], ProblemKind], ...] = (
     (ModelIntegrityError, ProblemKind(500, "model-integrity", "Model failed its integrity check")),
     (Overloaded, ProblemKind(503, "overloaded", "Service overloaded")),
     (JobTimeout, ProblemKind(504, "timeout", "Request timed out")),
+    (PoisonInput, ProblemKind(500, "poison-input", "The request killed two workers")),
     (WorkerCrashed, ProblemKind(500, "worker-crashed", "Worker crashed")),
     (TeleWideError, ProblemKind(500, "internal", "Internal error")),
 )
 VALIDATION = ProblemKind(422, "validation", "Request validation failed")
 INTERNAL = ProblemKind(500, "internal", "Internal error")
+NOT_READY = ProblemKind(503, "not-ready", "Not ready")
 
 
 def problem_kind(exc: Exception) -> ProblemKind:
@@ -101,6 +103,14 @@ async def _validation_error(request: Request, exc: RequestValidationError) -> JS
 
 
 async def _http_error(request: Request, exc: StarletteHTTPException) -> JSONResponse:
+    if exc.status_code == 400:
+        # No route raises 400: it comes from the body parsers (JSON that is not UTF-8, a broken multipart
+        # body). The contract answers every malformed request with 422, as FastAPI does for JSON that
+        # does not parse, so these get the same validation problem.
+        cause = exc.__cause__ or exc.__context__
+        reason = f"{exc.detail}: {cause}" if cause is not None and str(cause) else str(exc.detail)
+        errors = [{"loc": ["body"], "msg": reason, "type": "body_invalid"}]
+        return problem_response(request, VALIDATION, f"body: {reason}", errors=errors)
     kind = ProblemKind(exc.status_code, "http-" + str(exc.status_code), _reason(exc.status_code))
     return problem_response(request, kind, str(exc.detail), headers=getattr(exc, "headers", None))
 
@@ -145,11 +155,14 @@ PROBLEM_SCHEMA = {
 
 
 def problem_responses(*statuses: int) -> dict[int | str, dict[str, Any]]:
-    descriptions = {413: "Upload over the byte limit, or an image declaring more pixels than the limit",
-                    415: "An upload is not a PNG or JPEG", 422: "Invalid parameters or images",
-                    409: "The mode needs a model that is not loaded", 503: "Queue full (see Retry-After) or "
-                    "not ready", 504: "The request timed out; its job was dropped", 500: "Internal error or "
-                    "a worker crashed while running the request"}
+    descriptions = {413: "Request body over the byte limit, or an image declaring more pixels than the limit",
+                    415: "An upload is not a PNG or JPEG",
+                    422: "Invalid parameters, images or body (also a body that cannot be parsed)",
+                    409: "The mode needs a model that is not loaded",
+                    503: "Queue full, or the service is stopping (see Retry-After)",
+                    504: "The request timed out; its job was dropped",
+                    500: "Internal error; a poison input (the request killed the worker running it and, retried "
+                         "once, a second one); or a worker died while the service was stopping"}
     out: dict[int | str, dict[str, Any]] = {}
     for s in statuses:
         out[s] = {"description": descriptions.get(s, _reason(s)),

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import json
 import re
 
 from fastapi.responses import JSONResponse, Response
@@ -19,6 +20,9 @@ RESULT_HEADERS = {
     "X-Models": "The models that ran, as name@version, comma-separated (empty when none did).",
     "Server-Timing": "queue (waiting for a worker), inference (inside the worker) and each stage, in ms.",
     "Content-Disposition": "inline, with a filename such as disparity.png, depth.npy or bokeh.jpg.",
+    "X-Tele-Rig": "The rig the answer was computed with, as compact JSON (the TeleRig schema): source "
+                  "(centred, rect or auto), rect (x0,y0,x1,y1 wide px, half-open), zoom, rotation_deg, "
+                  "corners_px and, for rig=auto, the estimate (inliers, residual_px, model, x_source, ...).",
 }
 
 
@@ -41,6 +45,8 @@ def result_headers(res: ServiceResult) -> dict[str, str]:
         headers["X-Output"] = res.output
     if res.disparity_source is not None:
         headers["X-Disparity-Source"] = res.disparity_source
+    if r.rig is not None:
+        headers["X-Tele-Rig"] = json.dumps(r.rig, separators=(",", ":"), allow_nan=False)
     return headers
 
 
@@ -50,7 +56,7 @@ def binary_response(res: ServiceResult) -> Response:
 
 def summary_response(res: ServiceResult) -> JSONResponse:
     r = res.result
-    body = {"mode": r.mode, "stereo": r.stereo, "models": list(r.models), **(r.summary or {}),
+    body = {"mode": r.mode, "stereo": r.stereo, "models": list(r.models), "rig": r.rig, **(r.summary or {}),
             "queue_ms": round(res.queue_ms, 3), "inference_ms": round(res.inference_ms, 3),
             "timings_ms": {k: round(v, 3) for k, v in r.timings_ms.items()}}
     return JSONResponse(body, headers=result_headers(res))

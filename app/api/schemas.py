@@ -39,6 +39,11 @@ class ImageFormat(str, Enum):
     png = "png"
 
 
+class RigMode(str, Enum):
+    nominal = "nominal"
+    auto = "auto"
+
+
 class Problem(BaseModel):
     """RFC 9457 problem details."""
 
@@ -96,12 +101,47 @@ class ModelsOut(BaseModel):
     models: list[ModelOut]
 
 
+class RigSigma(BaseModel):
+    edge_px: float = Field(description="Predicted 1-sigma error of the tele's top and bottom edges, wide px.")
+    scale: float = Field(description="Predicted 1-sigma error of the scale, relative.")
+    rotation_deg: float = Field(description="Predicted 1-sigma error of the roll, degrees.")
+
+
+class TeleRig(BaseModel):
+    """Where the tele FOV lies in the wide image: the rig the answer was computed with (also the X-Tele-Rig
+    header). For rig=auto, the estimate behind it (docs/rig.md)."""
+
+    source: str = Field(description="centred (W/zoom x H/zoom), rect (the tele_rect sent) or auto (estimated).")
+    rect: list[int] = Field(description="x0, y0, x1, y1 in wide pixels, half-open: the rectangle the tele was "
+                                        "computed on (rectified onto it for rig=auto).")
+    tele_hw: list[int] = Field(description="Height and width of the tele image the matchers saw.")
+    zoom: float = Field(description="Wide FOV over tele FOV along x.")
+    rotation_deg: float = Field(description="The tele's roll against the wide rows (clockwise on screen > 0).")
+    rect_px: list[float] = Field(description="The tele FOV with its roll undone, x0, y0, x1, y1 wide px, unrounded.")
+    corners_px: list[list[float]] = Field(description="The tele FOV's corners in wide px, clockwise from top-left.")
+    model: str | None = Field(None, description="auto: similarity, or homography when the similarity left a "
+                                                "large residual.")
+    x_source: str | None = Field(None, description="auto: where the horizontal offset came from: nominal, client "
+                                                   "(tele_x0 or tele_rect) or scene (points at infinity).")
+    matches: int | None = Field(None, description="auto: feature matches that passed the ratio test.")
+    inliers: int | None = Field(None, description="auto: matches the fit explains.")
+    residual_px: float | None = Field(None, description="auto: RMS vertical residual of the inliers, wide px.")
+    similarity_residual_px: float | None = None
+    sigma: RigSigma | None = None
+    centre_px: list[float] | None = None
+    scale: float | None = Field(None, description="auto: wide pixels per tele pixel.")
+    tele_to_wide: list[float] | None = Field(None, description="auto: the 3x3 map at infinity, row-major, tele px "
+                                                               "-> wide px.")
+    time_ms: float | None = Field(None, description="auto: estimation and rectification time.")
+
+
 class MapSummary(BaseModel):
     """format=json: statistics of the map over its valid pixels, and where the time went."""
 
     mode: str
     stereo: str
     models: list[str]
+    rig: TeleRig | None = Field(None, description="The rig the answer was computed with.")
     output: str
     unit: str
     width: int
@@ -128,9 +168,21 @@ class WorkerOut(BaseModel):
     state: str
     restarts: int
     error: str | None
+    request_id: str | None = Field(None, description="The request the worker runs now; null when idle, and on Ray "
+                                                     "(Serve does not say which replica runs which request).")
 
 
 class Readiness(BaseModel):
+    ready: bool
+    workers: list[WorkerOut]
+    queue_depth: int
+    busy: int
+
+
+class NotReady(Problem):
+    """/readyz while not ready (starting, replacing a worker, stopping): a 503 problem whose extension
+    members are the readiness fields."""
+
     ready: bool
     workers: list[WorkerOut]
     queue_depth: int

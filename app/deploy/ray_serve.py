@@ -22,8 +22,16 @@ How the single-machine behaviour maps onto Serve:
 * Timeouts: a job carries a wall-clock deadline (``time.time()``: replicas may run on other hosts, whose
   monotonic clocks mean nothing here); past ``request_timeout_s`` the ingress cancels the call (a job
   still queued is then never run) and answers 504, and a replica skips a job that reaches it late.
-* Crashes: a replica that dies fails the job it ran with :class:`~app.errors.WorkerCrashed` (500);
-  Serve's health checks notice the death and start a replacement.
+* Crashes: inference is idempotent, so a job whose replica died is sent once more (Serve routes it to
+  another replica, or to the replacement its health checks start); a job that kills that replica too is
+  a poison input, answered :class:`~app.errors.PoisonInput` (500) and not sent again, as on the worker
+  pool.
+* Stopping (``python -m app serve --engine ray``, :func:`serve_forever`): the first SIGTERM or SIGINT,
+  to the server or to its whole process group, drains the ingress (/readyz 503, new jobs 503 +
+  Retry-After) while the requests in flight finish, for up to ``shutdown_grace_s``; then the
+  applications go (and the local Ray instance with them, if this process started it) and the process
+  exits 0. The local Ray instance is started with SIGTERM and SIGINT blocked, which its processes
+  inherit, so a group signal stops only the server, which decides; they share its fate if it dies.
 * Domain errors raised in a replica arrive as the same class (unwrapped from ``RayTaskError``), so a
   422 from the engine stays a 422 with the same detail.
 * /readyz: ready while at least one model replica is RUNNING (one ingress serves many replicas; a
@@ -42,13 +50,14 @@ import logging
 import math
 import os
 import signal
+import sys
 import threading
 import time
 from collections.abc import AsyncIterator
 from contextlib import asynccontextmanager, suppress
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
+from typing import Any, Callable, NoReturn
 
 import yaml
 from pydantic import BaseModel, ConfigDict, Field
@@ -62,9 +71,11 @@ from ray.serve.exceptions import (
 )
 from ray.serve.handle import DeploymentHandle
 
-from app.errors import JobTimeout, Overloaded, RigError, TeleWideError, WorkerCrashed
+from app.errors import JobTimeout, Overloaded, PoisonInput, RigError, TeleWideError
 from app.inference import jobs
+from app.inference.cpu_budget import available_cpus, limit_threads
 from app.inference.worker_pool import PoolOutcome, PoolStatus, WorkerError, WorkerStatus
+from app.inference.worker_process import SHUTDOWN_SIGNALS
 from app.services import jsonlog
 from app.settings import Settings
 
@@ -85,15 +96,15 @@ def _name(state: Any) -> str:
     return str(getattr(state, "value", state))
 
 
-def _use_threads(n: int) -> None:
-    """torch and OpenCV thread pools of this replica, as the worker pool sets them for a worker."""
-    import cv2
-    import torch
+def _replica_threads(cfg: Settings) -> int:
+    """``threads_per_worker``, else the CPUs Ray reserved for this replica (``num_cpus``): a replica shares
+    its node with others, so the node's affinity and quota say nothing about its share."""
+    if cfg.threads_per_worker:
+        return cfg.threads_per_worker
+    import ray
 
-    torch.set_num_threads(n)
-    with suppress(RuntimeError):  # already set in this process
-        torch.set_num_interop_threads(1)
-    cv2.setNumThreads(n)
+    reserved = ray.get_runtime_context().get_assigned_resources().get("CPU", 0)
+    return max(1, math.floor(reserved)) if reserved else available_cpus()
 
 
 # -- the model deployment --------------------------------------------------------------------------------
@@ -114,11 +125,12 @@ class TeleWideModel:
     def __init__(self, settings: dict[str, Any] | None = None) -> None:
         cfg = Settings(**(settings or {}))
         jsonlog.configure(cfg.log_level)
-        _use_threads(cfg.threads_per_worker)
+        threads = _replica_threads(cfg)
         t0 = time.perf_counter()
+        limit_threads(threads)  # as a pool worker's; Ray's own runtime_env may set the environment earlier
         self._pipeline = jobs.setup(cfg.model_store.resolve(), cfg.warmup)
         log.info("model replica ready", extra={"setup_ms": round((time.perf_counter() - t0) * 1000, 1),
-                                               "threads": cfg.threads_per_worker})
+                                               "threads": threads})
 
     # Sync: Serve runs it in a thread, so health checks and cancellations are answered during a job.
     def run_job(self, job: jobs.Job, deadline_unix_s: float, request_id: str = "") -> ReplicaOutcome:
@@ -134,70 +146,137 @@ class TeleWideModel:
 
 
 # -- the ingress's job runner -------------------------------------------------------------------------
+class _ReplicaDied(Exception):
+    """One attempt of a job ended with its replica's death; ``what`` says how, for the poison message."""
+
+    def __init__(self, what: str) -> None:
+        super().__init__(what)
+        self.what = what
+
+
 class RayJobRunner:
     """A :class:`app.services.inference.JobRunner` over a handle to the model deployment. See the module
     docstring for how its errors and status map onto the worker pool's."""
 
+    #: While a retried job waits for a replica (the queue was full), how often it asks again.
+    RETRY_POLL_S = 0.2
+
     def __init__(self, handle: DeploymentHandle) -> None:
         self._handle = handle
         self._inflight = 0
+        self._responses: set[Any] = set()   # the calls in flight, for abandon()
+        self._draining = False
+        self._abandoned = False
         self._avg_run_s = 1.0
         self._replicas: tuple[WorkerStatus, ...] = ()
         self._status_error: str | None = "the replicas' status is not known yet"
         self.counters: dict[str, int] = {k: 0 for k in (
-            "submitted", "completed", "failed", "crashed", "rejected", "expired", "dropped", "restarts")}
+            "submitted", "completed", "failed", "crashed", "retried", "poisoned", "rejected", "expired", "dropped",
+            "restarts")}
+
+    def drain(self) -> None:
+        self._draining = True
+
+    def abandon(self) -> None:
+        """The grace period is over: every call in flight is cancelled and its request answered 503."""
+        self._abandoned = True
+        for response in list(self._responses):
+            response.cancel()
 
     async def run(self, job: Any, timeout_s: float, request_id: str = "") -> PoolOutcome:
+        if self._draining:
+            self.counters["rejected"] += 1
+            raise Overloaded("the service is shutting down; retry on another instance", retry_after_s=5)
         t0 = time.perf_counter()
+        deadline = time.time() + timeout_s
         self.counters["submitted"] += 1
         self._inflight += 1
-        response = self._handle.run_job.remote(job, time.time() + timeout_s, request_id)
-
-        async def result() -> ReplicaOutcome:
-            return await response
-
+        crashes: list[str] = []
         try:
-            out = await asyncio.wait_for(result(), timeout_s)
-        except TimeoutError:
-            response.cancel()
-            self.counters["dropped"] += 1
-            raise JobTimeout(f"the job did not finish within the {timeout_s:g} s timeout; it was cancelled (a job "
-                             "still waiting for a replica is dropped and will not run)") from None
-        except asyncio.CancelledError:  # the client went away
-            response.cancel()
-            raise
-        except BackPressureError as exc:
-            self.counters["rejected"] += 1
-            retry = exc.retry_after_s or self._avg_run_s
-            raise Overloaded(f"every replica is busy and {exc.args[0]} jobs are waiting (the queue is full, "
-                             f"max_queued_requests={exc.args[1]}); retry later",
-                             retry_after_s=int(min(60, max(1, math.ceil(retry))))) from None
-        except RayTaskError as exc:  # the replica raised: hand on its own error
-            cause = exc.cause
-            if isinstance(cause, JobTimeout):
-                self.counters["expired"] += 1
-            else:
-                self.counters["failed"] += 1
-            if isinstance(cause, (TeleWideError, RigError)):
-                raise cause from None
-            raise WorkerError(f"{type(cause).__name__}: {cause}") from None
-        except (RayActorError, ReplicaUnavailableError) as exc:
-            self.counters["crashed"] += 1
-            raise WorkerCrashed(f"the replica running this request died ({type(exc).__name__}); the request is "
-                                "lost, Serve replaces the replica and other requests are not affected") from None
-        except DeploymentUnavailableError as exc:
-            self.counters["failed"] += 1
-            raise Overloaded(f"the model deployment is unavailable: {exc.message}", retry_after_s=30) from None
-        except RequestCancelledError:
-            raise JobTimeout("the job was cancelled before it finished") from None
+            while True:
+                try:
+                    out = await self._attempt(job, deadline, request_id, retry=bool(crashes))
+                    break
+                except _ReplicaDied as died:
+                    self.counters["crashed"] += 1
+                    crashes.append(died.what)
+                    if len(crashes) >= 2:
+                        self.counters["poisoned"] += 1
+                        log.error("poison input: request %s killed two replicas (%s)", request_id, "; ".join(crashes))
+                        raise PoisonInput(f"this request killed two replicas in a row ({'; then '.join(crashes)}); "
+                                          "it is treated as a poison input and is not retried again. Other "
+                                          "requests are not affected") from None
+                    self.counters["retried"] += 1
+                    log.warning("the replica running request %s died (%s); retrying the job once on another "
+                                "replica", request_id, died.what)
         finally:
             self._inflight -= 1
         self.counters["completed"] += 1
         self._avg_run_s = 0.8 * self._avg_run_s + 0.2 * out.run_ms / 1000
         total_ms = (time.perf_counter() - t0) * 1000
         # Serve does not say when a replica took the job: queue_ms is everything but the run itself
-        # (routing, Serve's queue, moving the job and the result).
+        # (routing, Serve's queue, moving the job and the result, and a first attempt that crashed).
         return PoolOutcome(out.result, max(0.0, total_ms - out.run_ms), out.run_ms, out.pid)
+
+    @staticmethod
+    def _stopped() -> Overloaded:
+        return Overloaded("the service stopped before this request was answered; retry", retry_after_s=5)
+
+    async def _attempt(self, job: Any, deadline: float, request_id: str, retry: bool) -> ReplicaOutcome:
+        """One call to a replica, its outcome mapped to a domain error; :class:`_ReplicaDied` if it died."""
+        while True:
+            left = deadline - time.time()
+            if left <= 0:
+                self.counters["dropped"] += 1
+                raise JobTimeout("the job did not finish before the request timed out (its first replica died)")
+            response = self._handle.run_job.remote(job, deadline, request_id)
+            self._responses.add(response)
+
+            async def result() -> ReplicaOutcome:
+                return await response
+
+            try:
+                return await asyncio.wait_for(result(), left)
+            except TimeoutError:
+                response.cancel()
+                self.counters["dropped"] += 1
+                raise JobTimeout("the job did not finish within the request's timeout; it was cancelled (a job "
+                                 "still waiting for a replica is dropped and will not run)") from None
+            except asyncio.CancelledError:
+                task = asyncio.current_task()
+                if self._abandoned and task is not None and not task.cancelling():
+                    raise self._stopped() from None
+                response.cancel()  # the client went away
+                raise
+            except RequestCancelledError:
+                if self._abandoned:
+                    raise self._stopped() from None
+                raise JobTimeout("the job was cancelled before it finished") from None
+            except BackPressureError as exc:
+                if retry:  # a job already accepted waits for room rather than being refused
+                    await asyncio.sleep(self.RETRY_POLL_S)
+                    continue
+                self.counters["rejected"] += 1
+                after = exc.retry_after_s or self._avg_run_s
+                raise Overloaded(f"every replica is busy and {exc.args[0]} jobs are waiting (the queue is full, "
+                                 f"max_queued_requests={exc.args[1]}); retry later",
+                                 retry_after_s=int(min(60, max(1, math.ceil(after))))) from None
+            except RayTaskError as exc:  # the replica raised: hand on its own error
+                cause = exc.cause
+                if isinstance(cause, JobTimeout):
+                    self.counters["expired"] += 1
+                else:
+                    self.counters["failed"] += 1
+                if isinstance(cause, (TeleWideError, RigError)):
+                    raise cause from None
+                raise WorkerError(f"{type(cause).__name__}: {cause}") from None
+            except (RayActorError, ReplicaUnavailableError) as exc:
+                raise _ReplicaDied(f"the replica died: {type(exc).__name__}") from None
+            except DeploymentUnavailableError as exc:
+                self.counters["failed"] += 1
+                raise Overloaded(f"the model deployment is unavailable: {exc.message}", retry_after_s=30) from None
+            finally:
+                self._responses.discard(response)
 
     def status(self) -> PoolStatus:
         workers = self._replicas
@@ -262,11 +341,26 @@ class TeleWideIngress:
     def __init__(self, model: DeploymentHandle, settings: dict[str, Any] | None = None) -> None:
         self._model = model
         self._settings = dict(settings or {})
+        self._app: Any = None
 
     def __serve_build_asgi_app__(self):
         from app.main import create_app
 
-        return create_app(Settings(**self._settings), runner=ray_runner(self._model))
+        self._app = create_app(Settings(**self._settings), runner=ray_runner(self._model))
+        return self._app
+
+    # Called through a handle by serve_forever's stop (async: on the replica's loop, with the app).
+    async def drain(self) -> None:
+        """/readyz 503 and new jobs 503 from now on; the requests in flight go on."""
+        self._app.state.service.drain()
+
+    async def in_flight(self) -> int:
+        """API requests this replica has received and not answered yet."""
+        return self._app.state.metrics.requests_in_flight
+
+    async def abandon(self) -> None:
+        """The grace period is over: the jobs still out are cancelled and their requests answered 503."""
+        self._app.state.service.abandon()
 
 
 # -- the application and its configuration ------------------------------------------------------------
@@ -295,10 +389,10 @@ def read_config(path: str | Path | None = None) -> dict[str, Any]:
     return yaml.safe_load(path.read_text())
 
 
-def deploy(config: dict[str, Any], timeout_s: float = 600.0) -> None:
+def deploy(config: dict[str, Any], timeout_s: float = 600.0, stop: threading.Event | None = None) -> None:
     """Deploys a Serve config on the connected Ray cluster, as ``serve run CONFIG`` and KubeRay do, and
-    waits until every application in it is RUNNING; raises RuntimeError with Serve's message if one
-    fails. Serve's HTTP options apply only when this call starts Serve on the cluster."""
+    waits until every application in it is RUNNING (or ``stop`` is set); raises RuntimeError with
+    Serve's message if one fails. Serve's HTTP options apply only when this call starts Serve."""
     from ray.serve._private.api import serve_start  # the call `serve run` makes; Ray is pinned
     from ray.serve.schema import ServeDeploySchema
 
@@ -316,29 +410,99 @@ def deploy(config: dict[str, Any], timeout_s: float = 600.0) -> None:
             raise RuntimeError("deployment failed: " + "; ".join(f"{n}: {m}" for n, m in failed.items()))
         if len(states) == len(names) and all(_name(a.status) == "RUNNING" for a in states.values()):
             return
+        if stop is not None and stop.is_set():
+            return
         if time.monotonic() > deadline:
             raise RuntimeError(f"not running after {timeout_s:g} s: "
                                + "; ".join(f"{n}: {_name(a.status)} {a.message}" for n, a in states.items()))
         time.sleep(0.5)
 
 
-def _connect() -> bool:
-    """Connects to the Ray cluster of RAY_ADDRESS or the one running here; starts a local one if there
-    is none. True when this process started it."""
+def _connect(on_signal: Callable[[int, Any], None]) -> bool:
+    """Connects to the Ray cluster of RAY_ADDRESS, or the one running here, or (none, or RAY_ADDRESS=local)
+    starts a local one; True when this process started it. ``on_signal`` then handles SIGTERM and SIGINT
+    (ray.init installs handlers of its own).
+
+    A local instance is started with SIGTERM and SIGINT blocked, and its processes (GCS, raylet, the
+    replicas) inherit the mask: a signal to the whole process group then stops only this server, which
+    drains before it takes them down. They still die with it if it dies (Ray's fate sharing)."""
     import ray
 
+    address = os.environ.get("RAY_ADDRESS", "auto")
+    previous = signal.pthread_sigmask(signal.SIG_BLOCK, SHUTDOWN_SIGNALS)
     try:
-        ray.init(address="auto", namespace="serve")
-        return False
-    except ConnectionError:
-        ray.init(namespace="serve", include_dashboard=False)
-        return True
+        started = False
+        try:
+            if address == "local":
+                raise ConnectionError("RAY_ADDRESS=local")
+            ray.init(address=address, namespace="serve")
+        except ConnectionError:
+            ray.init(address="local", namespace="serve", include_dashboard=False)
+            started = True
+    finally:
+        # The handler goes in before the mask is lifted, so that a signal that came meanwhile reaches it.
+        for sig in SHUTDOWN_SIGNALS:
+            signal.signal(sig, on_signal)
+        signal.pthread_sigmask(signal.SIG_SETMASK, previous)
+    return started
 
 
-def serve_forever(host: str, port: int, config_path: str | Path | None = None, store: str | Path | None = None) -> int:
+def _descendants(pid: int) -> list[int]:
+    """Every process below ``pid`` (children first), from /proc."""
+    parents: dict[int, list[int]] = {}
+    for d in Path("/proc").iterdir():
+        if d.name.isdigit():
+            try:
+                ppid = int((d / "stat").read_text().rsplit(")", 1)[1].split()[1])
+            except (OSError, IndexError, ValueError):
+                continue
+            parents.setdefault(ppid, []).append(int(d.name))
+    out, todo = [], [pid]
+    while todo:
+        kids = parents.get(todo.pop(), [])
+        out += kids
+        todo += kids
+    return out
+
+
+def _stop_local_instance() -> None:
+    """Ends the local Ray instance this process started, at once: SIGKILL to every process below this one
+    (GCS, raylet, its agents and the replicas). They block SIGTERM (see :func:`_connect`), so Ray's own
+    shutdown would wait seconds for each before it kills it, and the raylet's agents, which end
+    themselves with SIGTERM when the raylet is gone, would stay; after the drain nothing in them is
+    worth a graceful stop."""
+    for pid in _descendants(os.getpid()):
+        with suppress(ProcessLookupError):
+            os.kill(pid, signal.SIGKILL)
+
+
+def _drain(handles: list[DeploymentHandle], grace_s: float, signals: list[int]) -> None:
+    """/readyz 503 and new jobs 503 on every application's ingress at once, then wait (up to ``grace_s``,
+    or until a second signal) for the requests in flight; those still out then are answered 503.
+    ``handles``: to each application's ingress (a call reaches one replica: with several ingress
+    replicas, only one of them drains)."""
+    for h in handles:
+        h.drain.remote().result(timeout_s=10)
+    deadline = time.monotonic() + grace_s
+    while time.monotonic() < deadline and len(signals) < 2:
+        if sum(h.in_flight.remote().result(timeout_s=10) for h in handles) == 0:
+            return
+        time.sleep(0.05)
+    log.warning("grace period over with requests unfinished; answering them 503")
+    for h in handles:
+        h.abandon.remote().result(timeout_s=10)
+    deadline = time.monotonic() + 2.0
+    while time.monotonic() < deadline and sum(h.in_flight.remote().result(timeout_s=10) for h in handles):
+        time.sleep(0.05)
+
+
+def serve_forever(host: str, port: int, config_path: str | Path | None = None,
+                  store: str | Path | None = None) -> NoReturn:
     """``python -m app serve --engine ray``: deploys the Serve config (HTTP on host:port; ``store``, when
-    given, as every application's model_store), serves until SIGINT/SIGTERM, then deletes the
-    applications and, if it started Ray, stops it."""
+    given, as every application's model_store) and serves. The first SIGINT/SIGTERM drains (see the
+    module docstring), a second one cuts the drain short; then the applications are deleted (or, if
+    this process started the local Ray instance, it is ended) and the process exits 0 without the
+    interpreter's finalisation, which would wait on Ray's shut-down connections for seconds."""
     import ray
 
     config = read_config(config_path)
@@ -348,21 +512,41 @@ def serve_forever(host: str, port: int, config_path: str | Path | None = None, s
             args = app.setdefault("args", {}) or {}
             args.setdefault("settings", {})["model_store"] = str(Path(store).resolve())
             app["args"] = args
-    started = _connect()
+    apps = [app["name"] for app in config.get("applications", [])]
+    first = (config.get("applications") or [{}])[0]
+    grace_s = Settings(**((first.get("args") or {}).get("settings") or {})).shutdown_grace_s
     stop = threading.Event()
-    for sig in (signal.SIGINT, signal.SIGTERM):
-        signal.signal(sig, lambda *_: stop.set())
+    signals: list[int] = []
+
+    def on_signal(sig: int, frame: Any) -> None:
+        signals.append(sig)
+        stop.set()
+
+    started = _connect(on_signal)
+    status = 0
     try:
-        deploy(config)
-        where = "a local Ray instance started here" if started else f"the Ray cluster at {ray.get_runtime_context().gcs_address}"
-        print(f"serving on http://{host}:{port} with Ray Serve on {where}; Ctrl-C stops", flush=True)
-        stop.wait()
+        deploy(config, stop=stop)
+        handles = [serve.get_app_handle(name) for name in apps]  # now, so the drain starts at once
+        if not stop.is_set():
+            where = ("a local Ray instance started here" if started
+                     else f"the Ray cluster at {ray.get_runtime_context().gcs_address}")
+            print(f"serving on http://{host}:{port} with Ray Serve on {where}; Ctrl-C stops", flush=True)
+            stop.wait()
+            log.info("%s received: draining", signal.Signals(signals[0]).name)
+            _drain(handles, grace_s, signals)
+    except Exception:
+        log.exception("serving failed")
+        status = 1
     finally:
-        for app in config.get("applications", []):
-            with suppress(Exception):
-                serve.delete(app["name"])
         if started:
+            _stop_local_instance()
+        else:
+            for name in apps:
+                with suppress(Exception):
+                    serve.delete(name)
             with suppress(Exception):
-                serve.shutdown()
-            ray.shutdown()
-    return 0
+                ray.shutdown()
+        logging.shutdown()
+        sys.stdout.flush()
+        sys.stderr.flush()
+        os._exit(status)

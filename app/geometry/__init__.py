@@ -1,5 +1,7 @@
-"""Pure geometry of a tele-wide rig: where the tele FOV lies, the paper's two input conventions,
-disparity/depth conversion and exact pad/unpad. Everything here is numpy or torch arithmetic, no I/O."""
+"""Pure geometry of a tele-wide rig: where the tele FOV lies (``rig``; its map at infinity and the
+rectifying warps, ``tele_mapping``; its estimate from the two images, ``rig_estimation``), the paper's two
+input conventions, disparity/depth conversion and exact pad/unpad. Everything here is numpy, OpenCV or
+torch arithmetic, no I/O."""
 
 from app.geometry.rig import TeleWideRig, RigError
 from app.geometry.depth import disparity_to_depth_m, depth_m_to_disparity

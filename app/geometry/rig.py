@@ -8,15 +8,23 @@ its aspect matches the rectangle's within 1 %.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, field, replace
+from typing import TYPE_CHECKING
 
 import numpy as np
+
+if TYPE_CHECKING:
+    from app.geometry.rig_estimation import RigEstimate
 
 ASPECT_TOLERANCE = 0.01
 
 
 class RigError(ValueError):
     """The wide image, the tele image and the rig description do not fit together."""
+
+
+class RigUnreliable(RigError):
+    """``rig=auto`` could not locate the tele well enough to trust it; the message says why and what to pass."""
 
 
 @dataclass(frozen=True)
@@ -27,11 +35,14 @@ class TeleWideRig:
         wide_hw: (H, W) of the wide image in pixels.
         tele_rect: (x0, y0, x1, y1) of the tele FOV in wide pixels, half-open, inside the wide frame.
         tele_hw: (h, w) of the tele image in tele pixels.
+        estimate: the :class:`~app.geometry.rig_estimation.RigEstimate` this rig was rectified from
+            (``rig=auto``), else None; not part of the rig's identity (equality ignores it).
     """
 
     wide_hw: tuple[int, int]
     tele_rect: tuple[int, int, int, int]
     tele_hw: tuple[int, int]
+    estimate: RigEstimate | None = field(default=None, compare=False, repr=False)
 
     def __post_init__(self) -> None:
         H, W = self.wide_hw
@@ -83,6 +94,10 @@ class TeleWideRig:
         if tele_rect is not None:
             return cls.from_rect(wide_hw, tele_rect, tele_hw)
         return cls.centred(wide_hw, zoom, tele_hw)
+
+    def with_estimate(self, estimate: RigEstimate) -> TeleWideRig:
+        """This rig, carrying the estimate it was made from."""
+        return replace(self, estimate=estimate)
 
     # -- derived quantities -------------------------------------------------------------------
     @property

@@ -12,6 +12,7 @@ the caller as the same class.
 
 from __future__ import annotations
 
+import logging
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -24,6 +25,8 @@ from app.errors import InvalidInput
 if TYPE_CHECKING:
     from app.inference.pipeline import Pipeline
 
+log = logging.getLogger(__name__)
+
 MAP_OUTPUTS = ("disparity", "depth", "confidence")
 SUMMARY_FORMAT = "json"
 UNITS = {"disparity": "px", "depth": "m", "confidence": "1"}
@@ -31,10 +34,14 @@ UNITS = {"disparity": "px", "depth": "m", "confidence": "1"}
 
 @dataclass(frozen=True)
 class Rig:
-    """How to build the rig once the image sizes are known: an explicit rectangle wins over the zoom."""
+    """How to build the rig once the image sizes are known: an explicit rectangle wins over the zoom.
+    mode 'auto' estimates it from the images around that nominal rig (``tele_x0``: a calibrated left
+    edge, wide px); see :func:`app.geometry.rig_estimation.resolve_rig`."""
 
     zoom: float = 2.0
     tele_rect: tuple[int, int, int, int] | None = None
+    mode: str = "nominal"
+    tele_x0: float | None = None
 
 
 @dataclass(frozen=True)
@@ -88,17 +95,28 @@ class JobResult:
     models: tuple[str, ...] = ()
     timings_ms: dict[str, float] = field(default_factory=dict)
     summary: dict[str, Any] | None = None
+    rig: dict[str, Any] | None = None  # the rig the answer was computed with (ResolvedRig.to_dict)
 
 
 def setup(store: str | Path, warmup: bool = True) -> Pipeline:
-    """Once per worker: load and verify the model store, build the pipeline, warm every available mode."""
+    """Once per worker: load and verify the model store (sha256 of every weights file), build the
+    pipeline and, with ``warmup``, run each stage once and check the answer (:meth:`Pipeline.warmup`).
+    Logs where the seconds went."""
+    t0 = time.perf_counter()
     from app.inference.pipeline import Pipeline
     from app.inference.registry import ModelRegistry
 
+    t_import = time.perf_counter()
     pipeline = Pipeline(ModelRegistry.load(store))
+    t_load = time.perf_counter()
+    phases: dict[str, Any] = {"import_ms": (t_import - t0) * 1000, "load_ms": (t_load - t_import) * 1000}
     if warmup:
-        pipeline.warmup()
+        phases["warmup_ms"] = pipeline.warmup()
+        t_codecs = time.perf_counter()
         _warm_codecs()
+        phases["codecs_ms"] = (time.perf_counter() - t_codecs) * 1000
+    log.info("pipeline set up", extra={k: ({n: round(ms, 1) for n, ms in v.items()} if isinstance(v, dict)
+                                          else round(v, 1)) for k, v in phases.items()})
     return pipeline
 
 
@@ -136,14 +154,15 @@ class _Clock:
 
 def _run_pipeline(pipeline: Pipeline, wide: np.ndarray, tele: np.ndarray, rig: Rig, mode: str, stereo: str,
                   clock: _Clock):
-    from app.geometry import TeleWideRig
+    """(the pipeline's result, the rig it ran with as :meth:`ResolvedRig.to_dict`)."""
+    from app.geometry.rig_estimation import resolve_rig
     from app.inference.pipeline import PipelineRequest
 
-    tw_rig = TeleWideRig.for_images(wide.shape[:2], tele.shape[:2], rig.zoom, rig.tele_rect)
-    result = pipeline.run(PipelineRequest(wide, tele, tw_rig, mode, stereo))
+    resolved = clock("rig", lambda: resolve_rig(wide, tele, rig.zoom, rig.tele_rect, rig.mode, rig.tele_x0))
+    result = pipeline.run(PipelineRequest(wide, resolved.tele, resolved.rig, mode, stereo))
     for k, v in result.timings_ms.items():
         clock.ms[k] = clock.ms.get(k, 0.0) + v
-    return result
+    return result, resolved.to_dict()
 
 
 def summarize(values: np.ndarray, output: str) -> dict[str, Any]:
@@ -170,7 +189,7 @@ def _disparity(pipeline: Pipeline, job: DisparityJob) -> JobResult:
     clock = _Clock()
     wide = clock("decode", lambda: decode_image(job.wide, "the wide image", job.max_pixels))
     tele = clock("decode", lambda: decode_image(job.tele, "the tele image", job.max_pixels))
-    result = _run_pipeline(pipeline, wide, tele, job.rig, job.mode, job.stereo, clock)
+    result, rig = _run_pipeline(pipeline, wide, tele, job.rig, job.mode, job.stereo, clock)
     if job.output == "confidence":
         values = result.confidence
     elif job.output == "depth":
@@ -181,7 +200,7 @@ def _disparity(pipeline: Pipeline, job: DisparityJob) -> JobResult:
         values = result.disparity
     else:
         raise InvalidInput(f"unknown output {job.output!r}; choose one of {', '.join(MAP_OUTPUTS)}")
-    meta = dict(mode=result.mode, stereo=result.stereo.value, models=tuple(result.models))
+    meta = dict(mode=result.mode, stereo=result.stereo.value, models=tuple(result.models), rig=rig)
     if job.format == SUMMARY_FORMAT:
         summary = clock("encode", lambda: summarize(values, job.output))
         return JobResult(b"", MEDIA_TYPES["json"], f"{job.output}.json", timings_ms=clock.ms, summary=summary,
@@ -216,9 +235,9 @@ def _bokeh(pipeline: Pipeline, job: BokehJob) -> JobResult:
                                f"{wide.shape[1]}x{wide.shape[0]}; they must be the same size")
     else:
         tele = clock("decode", lambda: decode_image(job.tele, "the tele image", job.max_pixels))
-        result = _run_pipeline(pipeline, wide, tele, job.rig, job.mode, job.stereo, clock)
+        result, rig = _run_pipeline(pipeline, wide, tele, job.rig, job.mode, job.stereo, clock)
         disparity = result.disparity
-        meta = dict(mode=result.mode, stereo=result.stereo.value, models=tuple(result.models))
+        meta = dict(mode=result.mode, stereo=result.stereo.value, models=tuple(result.models), rig=rig)
     kwargs: dict[str, Any] = {}
     if job.strength is not None:
         kwargs["strength"] = job.strength

@@ -15,7 +15,7 @@ from functools import cached_property
 import numpy as np
 
 from app.dataclass_io import config_from_dict
-from app.errors import InvalidInput, ModelUnavailable
+from app.errors import InvalidInput, ModelIntegrityError, ModelUnavailable
 from app.fusion.classical_stereo import SgbmConfig, classical_stereo
 from app.fusion.decision import decision_select
 from app.fusion.seam import SeamConfig, smooth_seam
@@ -125,17 +125,37 @@ class Pipeline:
         return PipelineResult(est.disparity, est.confidence, request.mode, StereoSource(request.stereo),
                               tuple(run.models_used), dict(run.timings_ms))
 
-    def warmup(self, hw: tuple[int, int] = (96, 320)) -> None:
-        """Runs every available mode once on a small textured pair, so the first request is not slow."""
+    # Two runs reach every stage a request can use: the classical stereo, the completion and both fusion
+    # networks (full, or prop when those networks are missing), and MT-TW-SMNet's two branches with the
+    # FGS seam (ds_fgs). Running every mode with both sources instead cost 18 pipeline runs per worker.
+    _WARMUP_RUNS = ((("full", StereoSource.classical), ("prop", StereoSource.classical)),
+                    (("ds_fgs", StereoSource.learned),))
+
+    def warmup(self, hw: tuple[int, int] = (116, 384)) -> dict[str, float]:
+        """Runs each stage once on a small textured pair and checks the answer, so that a worker is ready
+        only with models that run, and the first request does not pay the one-time costs (lazy imports,
+        first-call allocations, oneDNN's kernels for a new input shape). Returns ms per run.
+
+        116x384 is the aspect of a 1242x375 (KITTI) pair at the networks' 384-px working width: the
+        networks see exactly the tensor shapes of such a request, at the cost of one real pass, while
+        the classical stages (which run at the input's own size) stay cheap."""
         rng = np.random.default_rng(0)
         wide = rng.integers(0, 255, size=hw + (3,), dtype=np.uint8)
         rig = TeleWideRig.centred(hw)
         tele = np.ascontiguousarray(np.repeat(np.repeat(wide[rig.slices], 2, 0), 2, 1)[: hw[0], : hw[1]])
         rig = TeleWideRig.centred(hw, tele_hw=tele.shape[:2])
-        for mode in FUSION_MODES:
-            for stereo in StereoSource:
-                if self.availability(mode, stereo)[0]:
-                    self.run(PipelineRequest(wide, tele, rig, mode, stereo))
+        timings: dict[str, float] = {}
+        for group in self._WARMUP_RUNS:
+            choice = next(((m, s) for m, s in group if self.availability(m, s)[0]), None)
+            if choice is None:
+                continue
+            t0 = time.perf_counter()
+            result = self.run(PipelineRequest(wide, tele, rig, *choice))
+            timings[f"{choice[0]}/{choice[1].value}"] = (time.perf_counter() - t0) * 1000
+            if not (np.isfinite(result.confidence).all() and np.isfinite(result.disparity).any()):
+                raise ModelIntegrityError(f"the warm-up of mode {choice[0]} with stereo={choice[1].value} gave a "
+                                          f"non-finite answer; models: {', '.join(result.models) or 'none'}")
+        return timings
 
 
 class _Run:

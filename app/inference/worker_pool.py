@@ -3,20 +3,28 @@
 Design:
 
 * N processes (``spawn`` by default: a clean interpreter, no torch state inherited), each with a duplex
-  pipe. A worker calls ``spec.setup`` once (load and verify the model store, warm up), says "ready",
-  then answers jobs with ``spec.execute`` (:func:`app.inference.jobs.execute` in production).
+  pipe. A worker (:mod:`app.inference.worker_process`) sets its thread limits, calls ``spec.setup`` once
+  (load and verify the model store, a cheap warm-up), says "ready", then answers jobs with
+  ``spec.execute`` (:func:`app.inference.jobs.execute` in production).
 * The parent keeps a bounded FIFO of waiting jobs. ``submit`` refuses a job at once with
   :class:`Overloaded` when ``queue_size`` jobs are already waiting for a worker.
-* One monitor thread in the parent does all pipe I/O: it hands the oldest waiting job to an idle
-  worker, reads results, and watches each process's sentinel. The event loop never blocks on a pipe
-  or on torch; it awaits an ``asyncio`` view of a ``concurrent.futures.Future`` that the thread fills.
+* One monitor thread in the parent does all pipe I/O and starts every worker: it hands the oldest
+  waiting job to an idle worker, reads results, and watches each process's sentinel. The event loop
+  never blocks on a pipe or on torch; it awaits an ``asyncio`` view of a ``concurrent.futures.Future``
+  that the thread fills.
 * Every job carries a deadline. A job whose caller gave up (timeout, disconnect) is removed from the
   queue, and a job that reaches a worker after its deadline is skipped there too, so an expired job is
   never run late.
-* A worker that dies (OOM kill, SIGKILL, segfault) fails only the job it was running, with
-  :class:`WorkerCrashed`, and is replaced; :attr:`WorkerPool.ready` is False until the replacement has
-  loaded and warmed its models.
+* A worker that dies (OOM kill, SIGKILL, segfault) is replaced; :attr:`WorkerPool.ready` is False until
+  the replacement has loaded its models. Inference is idempotent, so the job it was running goes back
+  to the head of the queue and runs once more on another (fresh) worker. A job that kills that worker
+  too is a poison input: it fails with :class:`PoisonInput` and is not retried again.
 * Domain errors raised in a worker come back as the same class, so a 422 from the engine stays a 422.
+* Stopping: :meth:`drain` stops taking work (new jobs get Overloaded, dead workers are not replaced)
+  while the accepted jobs finish; :meth:`stop` then lets each worker finish its job (up to a grace
+  period) and ends them. A worker acts only on its parent's SIGTERM, so a signal to the whole process
+  group (systemd's default stop, Ctrl-C) stops only the server, which decides; the monitor thread starts
+  workers with SIGTERM and SIGINT blocked, so that one arriving while a worker boots cannot kill it.
 
 Deadlines use ``time.monotonic()``, which Linux shares across the processes of one host.
 """
@@ -28,10 +36,10 @@ import itertools
 import logging
 import math
 import os
+import pickle
 import signal
 import threading
 import time
-import traceback
 from collections import deque
 from concurrent.futures import Future, InvalidStateError
 from dataclasses import dataclass, field
@@ -40,8 +48,10 @@ from multiprocessing.reduction import ForkingPickler
 from typing import Any, Callable
 
 from app import errors
-from app.errors import JobTimeout, Overloaded, WorkerCrashed
+from app.errors import JobTimeout, Overloaded, PoisonInput
 from app.inference import jobs
+from app.inference.cpu_budget import thread_environment
+from app.inference.worker_process import SHUTDOWN_SIGNALS, worker_main
 
 log = logging.getLogger(__name__)
 
@@ -100,64 +110,6 @@ class PoolStatus:
     counters: dict[str, int]
 
 
-# -- the worker process -------------------------------------------------------------------------------
-def _worker_main(conn, index: int, spec: WorkerSpec) -> None:
-    if threading.current_thread() is threading.main_thread():
-        # Ctrl-C goes to the whole process group; the parent decides when workers stop.
-        signal.signal(signal.SIGINT, signal.SIG_IGN)
-    from app.services import jsonlog
-
-    jsonlog.configure(spec.log_level)
-    wlog = logging.getLogger("app.worker")
-    try:
-        import cv2
-        import torch
-
-        torch.set_num_threads(spec.threads)
-        try:
-            torch.set_num_interop_threads(1)
-        except RuntimeError:
-            pass
-        cv2.setNumThreads(spec.threads)
-        t0 = time.perf_counter()
-        state = spec.setup(spec.store, spec.warmup)
-        wlog.info("worker %d ready", index, extra={"setup_ms": round((time.perf_counter() - t0) * 1000, 1)})
-    except BaseException as exc:  # report why, then exit: the parent restarts with a backoff
-        conn.send(("failed", f"{type(exc).__name__}: {exc}", traceback.format_exc()))
-        return
-    conn.send(("ready", os.getpid()))
-    while True:
-        try:
-            msg = conn.recv()
-        except (EOFError, OSError):
-            break  # the parent is gone
-        if msg is None:
-            break
-        job_id, deadline, request_id, job = msg
-        if time.monotonic() > deadline:
-            conn.send(("expired", job_id, 0.0))
-            continue
-        token = jsonlog.request_id_var.set(request_id or None)
-        t0 = time.perf_counter()
-        try:
-            result = spec.execute(state, job)
-            reply = ("ok", job_id, (time.perf_counter() - t0) * 1000, result)
-        except errors.TeleWideError as exc:
-            reply = ("error", job_id, (time.perf_counter() - t0) * 1000, type(exc).__name__, str(exc),
-                     getattr(exc, "retry_after_s", None))
-        except errors.RigError as exc:
-            reply = ("error", job_id, (time.perf_counter() - t0) * 1000, "RigError", str(exc), None)
-        except Exception as exc:
-            wlog.exception("job %s failed", job_id)
-            reply = ("internal", job_id, (time.perf_counter() - t0) * 1000, f"{type(exc).__name__}: {exc}")
-        finally:
-            jsonlog.request_id_var.reset(token)
-        try:
-            conn.send(reply)
-        except (TypeError, AttributeError, ValueError) as exc:  # an unpicklable result is a bug
-            conn.send(("internal", job_id, reply[2], f"the result cannot be sent back: {exc}"))
-
-
 # -- the parent side ------------------------------------------------------------------------------
 @dataclass(eq=False)
 class _Ticket:
@@ -169,8 +121,11 @@ class _Ticket:
     future: Future = field(default_factory=Future)
     state: str = "pending"       # pending | running | done | cancelled
     started: float | None = None
+    payload: bytes | None = None  # the pickled message to a worker, kept so that a crashed job can run again
+    crashes: list[str] = field(default_factory=list)  # "pid N died with signal SIGKILL", per worker it killed
 
     def resolve(self, value: Any = None, exc: BaseException | None = None) -> None:
+        self.payload = None
         if self.state != "cancelled":
             self.state = "done"
         try:
@@ -194,6 +149,7 @@ class _Slot:
     failures: int = 0            # consecutive deaths before becoming ready
     restart_at: float | None = 0.0
     error: str | None = None
+    eof: bool = False            # the pipe is closed: the worker is exiting, only its sentinel is left to wait on
 
 
 class WorkerPool:
@@ -210,7 +166,9 @@ class WorkerPool:
         self.spec = spec
         self.queue_size = queue_size
         self._ctx = multiprocessing.get_context(start_method)
-        self._slots = [_Slot(i) for i in range(workers)]
+        self._spec_blob = pickle.dumps(spec)  # unpickled by the worker once its thread limits are set
+        self._worker_env = thread_environment(spec.threads)
+        self._slots = [_Slot(i, state="starting") for i in range(workers)]
         self._pending: deque[_Ticket] = deque()
         self._lock = threading.Lock()
         self._ids = itertools.count(1)
@@ -218,31 +176,42 @@ class WorkerPool:
         os.set_blocking(self._wake_w, False)
         self._thread: threading.Thread | None = None
         self._stopping = False
+        self._draining = False
         self._stop_deadline = 0.0
         self._avg_run_s = 1.0
         self.counters: dict[str, int] = {k: 0 for k in (
-            "submitted", "completed", "failed", "crashed", "rejected", "expired", "dropped", "restarts")}
+            "submitted", "completed", "failed", "crashed", "retried", "poisoned", "rejected", "expired", "dropped",
+            "restarts")}
 
     # -- lifecycle ----------------------------------------------------------------------------------
     def start(self) -> None:
+        """Starts the monitor thread, which starts the workers (see the module docstring on signals)."""
         if self._thread is not None:
             raise RuntimeError("the pool is already started")
-        for slot in self._slots:
-            self._spawn(slot)
         self._thread = threading.Thread(target=self._loop, name="tw-pool-monitor", daemon=True)
         self._thread.start()
 
+    def drain(self) -> None:
+        """Stop taking work: new jobs get Overloaded, a worker that dies is not replaced and :attr:`ready`
+        is False, while the jobs already accepted (running or waiting) still run. :meth:`stop` ends it."""
+        with self._lock:
+            self._draining = True
+        self._wake()
+
+    def abandon(self) -> None:
+        """The stop's grace period is over (see :class:`app.services.inference.JobRunner`): the workers are
+        killed now, so each job still running is answered Overloaded, and each one waiting too."""
+        self.stop(0.0)
+
     def stop(self, grace_s: float = 10.0) -> None:
-        """Workers finish the job they run (up to ``grace_s``), waiting jobs get Overloaded, then exit."""
+        """Workers finish the job they run (up to ``grace_s``), waiting jobs get Overloaded, workers still
+        starting are killed at once (they hold no job), then all exit."""
         with self._lock:
             if self._stopping:
                 return
-            self._stopping = True
+            self._stopping = self._draining = True
             self._stop_deadline = time.monotonic() + grace_s
-            waiting = list(self._pending)
-            self._pending.clear()
-        for t in waiting:
-            t.resolve(exc=Overloaded("the service is shutting down", retry_after_s=5))
+        self._fail_pending("the service is shutting down")
         self._wake()
         if self._thread is not None:
             self._thread.join(grace_s + 10)
@@ -256,8 +225,9 @@ class WorkerPool:
     def submit(self, job: Any, timeout_s: float, request_id: str = "") -> _Ticket:
         now = time.monotonic()
         with self._lock:
-            if self._stopping:
-                raise Overloaded("the service is shutting down", retry_after_s=5)
+            if self._draining:
+                self.counters["rejected"] += 1
+                raise Overloaded("the service is shutting down; retry on another instance", retry_after_s=5)
             free = sum(1 for s in self._slots if s.state == "ready" and s.ticket is None)
             if len(self._pending) >= self.queue_size + free:
                 self.counters["rejected"] += 1
@@ -282,7 +252,7 @@ class WorkerPool:
         ticket.future.cancel()
 
     async def run(self, job: Any, timeout_s: float, request_id: str = "") -> PoolOutcome:
-        """Submit and await; raises Overloaded, JobTimeout, WorkerCrashed or the job's domain error."""
+        """Submit and await; raises Overloaded, JobTimeout, PoisonInput or the job's domain error."""
         ticket = self.submit(job, timeout_s, request_id)
         try:
             return await asyncio.wait_for(asyncio.wrap_future(ticket.future), timeout_s)
@@ -302,7 +272,7 @@ class WorkerPool:
     @property
     def ready(self) -> bool:
         with self._lock:
-            return not self._stopping and all(s.state in ("ready", "busy") for s in self._slots)
+            return not self._draining and all(s.state in ("ready", "busy") for s in self._slots)
 
     def status(self) -> PoolStatus:
         with self._lock:
@@ -310,7 +280,7 @@ class WorkerPool:
                                          s.restarts, s.error) for s in self._slots)
             return PoolStatus(workers, len(self._pending), self.queue_size,
                               sum(1 for s in self._slots if s.state == "busy"),
-                              not self._stopping and all(w.state in ("ready", "busy") for w in workers),
+                              not self._draining and all(w.state in ("ready", "busy") for w in workers),
                               dict(self.counters))
 
     # -- internals ------------------------------------------------------------------------------------
@@ -326,16 +296,19 @@ class WorkerPool:
 
     def _spawn(self, slot: _Slot) -> None:
         parent_conn, child_conn = self._ctx.Pipe(duplex=True)
-        proc = self._ctx.Process(target=_worker_main, args=(child_conn, slot.index, self.spec),
-                                 name=f"tw-worker-{slot.index}", daemon=True)
+        proc = self._ctx.Process(target=worker_main, name=f"tw-worker-{slot.index}", daemon=True,
+                                 args=(child_conn, slot.index, self._spec_blob, self._worker_env, os.getpid()))
         proc.start()
         child_conn.close()
         with self._lock:
-            slot.process, slot.conn, slot.pid = proc, parent_conn, proc.pid
+            slot.process, slot.conn, slot.pid, slot.eof = proc, parent_conn, proc.pid, False
             slot.state, slot.ticket, slot.restart_at = "starting", None, None
         log.info("worker %d starting", slot.index, extra={"worker_pid": proc.pid})
 
     def _loop(self) -> None:
+        # Workers inherit this thread's signal mask through fork and exec: started with SIGTERM and SIGINT
+        # blocked, a worker cannot die of a group signal, not even while it boots (see worker_process).
+        signal.pthread_sigmask(signal.SIG_BLOCK, SHUTDOWN_SIGNALS)
         state = {"stop_sent": False}
         while True:
             try:
@@ -353,16 +326,21 @@ class WorkerPool:
         if stopping:
             if not state["stop_sent"]:
                 for s in live:
-                    self._send(s, None)
+                    if s.state == "starting":
+                        s.process.kill()  # still loading: it holds no job, and would only exit after its setup
+                    else:
+                        self._send(s, None)
                 state["stop_sent"] = True
             if not live:
                 return True
-            if time.monotonic() > self._stop_deadline:
+            if time.monotonic() > self._stop_deadline and not state.get("killed"):
                 for s in live:
                     s.process.kill()
+                state["killed"] = True
         waitables: dict[Any, tuple[str, _Slot]] = {}
         for s in live:
-            waitables[s.conn] = ("msg", s)
+            if not s.eof:  # a closed pipe stays readable: waiting on it would spin until the process is gone
+                waitables[s.conn] = ("msg", s)
             waitables[s.process.sentinel] = ("exit", s)
         try:
             ready = wait([self._wake_r, *waitables], timeout=self._next_timer())
@@ -384,7 +362,8 @@ class WorkerPool:
                 self._on_exit(slot)
         if not stopping:
             self._expire_pending()
-            self._restart_due()
+            if not self._draining:
+                self._restart_due()
             self._dispatch()
         return False
 
@@ -393,7 +372,7 @@ class WorkerPool:
         with self._lock:
             times = [t.deadline for t in self._pending]
             times += [s.restart_at for s in self._slots if s.process is None and s.restart_at is not None]
-            if self._stopping:
+            if self._stopping and self._stop_deadline > now:
                 times.append(self._stop_deadline)
         return max(0.0, min(times) - now) + 0.001 if times else 1.0
 
@@ -414,6 +393,7 @@ class WorkerPool:
                     return
                 msg = conn.recv()
             except (EOFError, OSError):
+                slot.eof = True
                 return
             self._handle(slot, msg)
 
@@ -467,13 +447,13 @@ class WorkerPool:
         with self._lock:
             ticket, slot.ticket = slot.ticket, None
             was_ready = slot.state in ("ready", "busy")
-            stopping = self._stopping
+            stopping, draining = self._stopping, self._draining
             slot.process = None
             if slot.conn is not None:
                 slot.conn.close()
             slot.conn = None
-            slot.state = "stopped" if stopping else "dead"
-            if not stopping:
+            slot.state = "stopped" if draining else "dead"
+            if not draining:  # while the service stops, a dead worker is not replaced
                 slot.failures = 0 if was_ready else slot.failures + 1
                 slot.restarts += 1
                 self.counters["restarts"] += 1
@@ -481,14 +461,50 @@ class WorkerPool:
                 slot.restart_at = time.monotonic() + delay
                 if slot.error is None or was_ready:
                     slot.error = f"worker died with {how}"
+            others_alive = any(s.process is not None for s in self._slots)
         if ticket is not None:
             self.counters["crashed"] += 1
-            after = ("the service is stopping" if stopping else
-                     "the worker is being replaced and other requests are not affected")
-            ticket.resolve(exc=WorkerCrashed(
-                f"the worker running this request (pid {proc.pid}) died with {how}; the request is lost, {after}"))
-        if not stopping:
+            self._after_crash(ticket, f"pid {proc.pid} died with {how}",
+                              retry=not stopping and (not draining or others_alive))
+        if draining and not others_alive:
+            self._fail_pending("the service is shutting down and no worker is left to run this job")
+        if not draining:
             log.error("worker %d (pid %s) died with %s; replacing it", slot.index, proc.pid, how)
+
+    def _after_crash(self, ticket: _Ticket, crash: str, retry: bool) -> None:
+        """The worker running ``ticket`` died. Inference is idempotent: the first time, the job goes back to
+        the head of the queue for another worker (the replacement, or any idle one); a job that kills a
+        second worker is a poison input and fails for good."""
+        ticket.crashes.append(crash)
+        if len(ticket.crashes) >= 2:
+            self.counters["poisoned"] += 1
+            log.error("poison input: request %s killed two workers (%s)", ticket.request_id, "; ".join(ticket.crashes))
+            ticket.resolve(exc=PoisonInput(
+                f"this request killed two workers in a row ({'; then '.join(ticket.crashes)}); it is treated as "
+                "a poison input and is not retried again. Other requests are not affected"))
+            return
+        with self._lock:
+            requeue = retry and ticket.state == "running"
+            if requeue:
+                ticket.state, ticket.started = "pending", None
+                self._pending.appendleft(ticket)  # it was accepted: no queue limit applies to it again
+                self.counters["retried"] += 1
+        if requeue:
+            log.warning("the worker running request %s died (%s); retrying the job once on another worker",
+                        ticket.request_id, crash)
+            return
+        # Not retried: the service is stopping with no worker left for it (killed at the end of the grace
+        # period, or dead on its own), or the caller gave up and nobody reads this. Another instance can
+        # answer it: 503 with Retry-After, as for every job that the stop leaves unanswered.
+        ticket.resolve(exc=Overloaded(f"the service stopped before this request was answered (the worker "
+                                      f"running it: {crash}); retry", retry_after_s=5))
+
+    def _fail_pending(self, why: str) -> None:
+        with self._lock:
+            waiting = list(self._pending)
+            self._pending.clear()
+        for t in waiting:
+            t.resolve(exc=Overloaded(why, retry_after_s=5))
 
     def _restart_due(self) -> None:
         now = time.monotonic()
@@ -518,16 +534,18 @@ class WorkerPool:
                 ticket = self._pending.popleft()
                 ticket.state, ticket.started = "running", time.monotonic()
                 slot.state, slot.ticket = "busy", ticket
+            if ticket.payload is None:
+                try:
+                    ticket.payload = bytes(ForkingPickler.dumps(
+                        (ticket.id, ticket.deadline, ticket.request_id, ticket.job)))
+                except Exception as exc:  # an unpicklable job is a bug in the caller
+                    with self._lock:
+                        slot.state, slot.ticket = "ready", None
+                    ticket.resolve(exc=WorkerError(f"the job cannot be sent to a worker: {exc}"))
+                    continue
+                ticket.job = None  # one copy of the upload bytes is enough: the payload holds them
             try:
-                payload = ForkingPickler.dumps((ticket.id, ticket.deadline, ticket.request_id, ticket.job))
-            except Exception as exc:  # an unpicklable job is a bug in the caller
-                with self._lock:
-                    slot.state, slot.ticket = "ready", None
-                ticket.resolve(exc=WorkerError(f"the job cannot be sent to a worker: {exc}"))
-                continue
-            ticket.job = None  # the worker has its own copy now; free the upload bytes here
-            try:
-                slot.conn.send_bytes(payload)
+                slot.conn.send_bytes(ticket.payload)
             except (OSError, ValueError):
                 pass  # the worker died: its sentinel fires and the ticket fails as crashed
 

@@ -19,6 +19,7 @@ from typing import Any, Protocol
 from app.errors import InvalidInput, ModelUnavailable
 from app.formats import BUNDLE_FORMAT, MAP_FORMATS
 from app.geometry import TeleWideRig
+from app.geometry.rig_estimation import RIG_MODES
 from app.imaging import ImageInfo, probe_disparity, probe_image
 from app.inference.jobs import MAP_OUTPUTS, SUMMARY_FORMAT, BokehJob, DisparityJob, JobResult, Rig
 from app.inference.modes import FUSION_MODES, StereoSource
@@ -40,6 +41,8 @@ class DisparityRequest:
     stereo: str | None = None
     zoom: float = 2.0
     tele_rect: str | None = None
+    rig: str | None = None
+    tele_x0: float | None = None
     format: str | None = None
     output: str = "disparity"
     confidence: bool = False
@@ -61,6 +64,8 @@ class BokehRequest:
     stereo: str | None = None
     zoom: float = 2.0
     tele_rect: str | None = None
+    rig: str | None = None
+    tele_x0: float | None = None
     format: str = "jpeg"
     request_id: str = ""
 
@@ -118,13 +123,20 @@ class JobRunner(Protocol):
     ``run`` raises :class:`~app.errors.Overloaded` when no more jobs may wait, :class:`~app.errors.JobTimeout`
     past ``timeout_s`` (a job still waiting is then never run), :class:`~app.errors.WorkerCrashed` when
     the process running it died, or the job's own domain error unchanged. ``status`` is cheap and never
-    blocks: /readyz and /metrics read it. Implementations: :class:`app.inference.worker_pool.WorkerPool`
-    and :class:`app.deploy.ray_serve.RayJobRunner`.
+    blocks: /readyz and /metrics read it. A job whose process dies is run once more on another one;
+    if that dies too, ``run`` raises :class:`~app.errors.PoisonInput`. ``drain`` starts a stop: new jobs
+    get Overloaded and ``status().ready`` turns False at once, while accepted jobs finish; ``abandon``
+    ends the grace period: every job not answered yet is answered Overloaded at once. Implementations: :class:`app.inference.worker_pool.WorkerPool` and
+    :class:`app.deploy.ray_serve.RayJobRunner`.
     """
 
     async def run(self, job: Any, timeout_s: float, request_id: str = "") -> PoolOutcome: ...
 
     def status(self) -> PoolStatus: ...
+
+    def drain(self) -> None: ...
+
+    def abandon(self) -> None: ...
 
 
 class InferenceService:
@@ -136,6 +148,7 @@ class InferenceService:
         self.settings = settings
         self.registry = registry
         self.runner = runner
+        self._draining = False
         # Used only to answer availability questions here; the workers hold their own pipelines.
         self._pipeline = Pipeline(registry, preferred_stereo=settings.default_stereo)
         # full when its models loaded, else prop: a store without weights still answers mode-less requests
@@ -196,14 +209,51 @@ class InferenceService:
     def pool_status(self) -> PoolStatus:
         return self.runner.status()
 
+    # -- stopping ----------------------------------------------------------------------------------
+    @property
+    def draining(self) -> bool:
+        return self._draining
+
+    def drain(self) -> None:
+        """The service is stopping: refuse new jobs (503 + Retry-After) and report not ready, at once; the
+        jobs already accepted go on."""
+        self._draining = True
+        self.runner.drain()
+
+    def abandon(self) -> None:
+        """The grace period is over: the jobs not answered yet are answered 503 (+ Retry-After) now, so that
+        their clients hear it before the server closes. Blocks until they are (run it in a thread)."""
+        self.runner.abandon()
+
+    def in_flight(self) -> int:
+        """Jobs accepted and not answered yet (running, or waiting for a worker)."""
+        st = self.runner.status()
+        return st.busy + max(0, st.queue_depth)
+
     # -- requests ----------------------------------------------------------------------------------
     def _probe(self, data: bytes, what: str) -> ImageInfo:
         return probe_image(data, what, self.settings.max_pixels)
 
-    def _rig(self, wide: ImageInfo, tele: ImageInfo, zoom: float, tele_rect: str | None) -> Rig:
+    def _rig(self, wide: ImageInfo, tele: ImageInfo, zoom: float, tele_rect: str | None,
+             rig: str | None = None, tele_x0: float | None = None) -> Rig:
+        """The rig description a job gets. ``rig`` None is the nominal rig (tele_rect, else centred); 'auto'
+        is estimated in the worker, around that nominal rig (docs/rig.md). What the sizes alone decide is
+        refused here: a rig that cannot fit, tele_x0 without rig=auto or beside tele_rect, or off the image."""
         rect = parse_tele_rect(tele_rect)
         TeleWideRig.for_images(wide.hw, tele.hw, zoom, rect)  # raises RigError with the reason
-        return Rig(float(zoom), rect)
+        mode = rig or "nominal"
+        if mode not in RIG_MODES:
+            raise InvalidInput(f"unknown rig {rig!r}; choose one of {', '.join(RIG_MODES)}")
+        if tele_x0 is not None:
+            if mode != "auto":
+                raise InvalidInput("tele_x0 sets the horizontal offset of an estimated rig: it needs rig=auto "
+                                   "(with the nominal rig, pass the whole rectangle as tele_rect)")
+            if rect is not None:
+                raise InvalidInput("give tele_x0 or tele_rect, not both: with rig=auto, tele_rect's centre "
+                                   "already sets the horizontal offset")
+            if not (math.isfinite(tele_x0) and 0 <= tele_x0 < wide.width):
+                raise InvalidInput(f"tele_x0 must be a wide-pixel column in [0, {wide.width}), got {tele_x0!r}")
+        return Rig(float(zoom), rect, mode, None if tele_x0 is None else float(tele_x0))
 
     async def _run(self, job: Any, request_id: str) -> tuple[JobResult, float, float]:
         outcome = await self.runner.run(job, self.settings.request_timeout_s, request_id)
@@ -233,7 +283,7 @@ class InferenceService:
         mode, stereo = self.resolve(req.mode, req.stereo)
         wide = self._probe(req.wide, "the wide image")
         tele = self._probe(req.tele, "the tele image")
-        rig = self._rig(wide, tele, req.zoom, req.tele_rect)
+        rig = self._rig(wide, tele, req.zoom, req.tele_rect, req.rig, req.tele_x0)
         job = DisparityJob(req.wide, req.tele, mode, stereo, rig, output, fmt, req.focal_px, req.baseline_m,
                            self.settings.max_pixels)
         result, queue_ms, run_ms = await self._run(job, req.request_id)
@@ -268,7 +318,7 @@ class InferenceService:
         else:
             mode, stereo = self.resolve(req.mode, req.stereo)
             tele = self._probe(req.tele, "the tele image")
-            rig = self._rig(wide, tele, req.zoom, req.tele_rect)
+            rig = self._rig(wide, tele, req.zoom, req.tele_rect, req.rig, req.tele_x0)
             job = BokehJob(req.wide, tele=req.tele, mode=mode, stereo=stereo, rig=rig, **common)
             source = "computed"
         result, queue_ms, run_ms = await self._run(job, req.request_id)

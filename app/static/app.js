@@ -6,7 +6,7 @@ import { apiFetch, getJson, parseServerTiming, ProblemError } from "./js/api.js"
 import { colorize, INFERNO, robustRange, VIRIDIS } from "./js/colormap.js";
 import { drawColorbar } from "./js/colorbar.js";
 import { disparityToDepthM, encodeKittiPng, encodeNpy, encodePfm, encodePly, parseNpz } from "./js/formats.js";
-import { teleRect } from "./js/rig.js";
+import { describeTeleRig, parseTeleRig, teleRect } from "./js/rig.js";
 
 const $ = (id) => document.getElementById(id);
 const SVG_NS = "http://www.w3.org/2000/svg";
@@ -27,13 +27,13 @@ const state = {
 // Each error slot (p#err-KEY) and the controls it describes.
 const ERROR_CONTROLS = {
   wide: ["file-wide"], tele: ["file-tele"], mode: ["mode"], stereo: ["stereo"], zoom: ["zoom"],
-  tele_rect: ["tele-rect"], camera: ["focal", "baseline"], run: [], focus: ["focus-x", "focus-y"],
+  tele_rect: ["tele-rect"], rig: ["rig"], camera: ["focal", "baseline"], run: [], focus: ["focus-x", "focus-y"],
   strength: ["strength"], max_radius: ["max-radius"], bokeh: [],
 };
 // Query and form field names of the API -> error slot.
 const FIELD_SLOTS = {
   wide: "wide", tele: "tele", mode: "mode", stereo: "stereo", zoom: "zoom", tele_rect: "tele_rect",
-  focal_px: "camera", baseline_m: "camera", focus_x: "focus", focus_y: "focus", strength: "strength",
+  rig: "rig", tele_x0: "rig", focal_px: "camera", baseline_m: "camera", focus_x: "focus", focus_y: "focus", strength: "strength",
   max_radius: "max_radius", disparity: "bokeh",
 };
 
@@ -71,6 +71,8 @@ function slotFor(problem, fallback) {
   if (d.startsWith("the wide image")) return "wide";
   if (d.startsWith("the tele image")) return "tele";
   if (d.startsWith("the disparity")) return "bokeh";
+  // rig=auto could not find the tele (its detail suggests tele_rect): said at the rig control.
+  if (d.startsWith("rig=auto") || d.includes("tele_x0")) return "rig";
   // A tele image that does not fit the rig is a mismatched pair: said at the tele image.
   if (d.includes("tele image aspect") || /tele image of \d+x\d+/.test(d)) return "tele";
   if (d.includes("tele rectangle") || d.includes("tele_rect")) return "tele_rect";
@@ -224,7 +226,7 @@ function svgEl(tag, attrs) {
   return el;
 }
 
-function drawOverlay(svg, width, height, { rect = null, focus = null, rectLabel = false } = {}) {
+function drawOverlay(svg, width, height, { rect = null, quad = null, focus = null, rectLabel = false } = {}) {
   svg.replaceChildren();
   if (!width) return;
   svg.setAttribute("viewBox", `0 0 ${width} ${height}`);
@@ -242,6 +244,20 @@ function drawOverlay(svg, width, height, { rect = null, focus = null, rectLabel 
       svg.append(t);
     }
   }
+  if (quad) {
+    // Where rig=auto found the tele: its (rolled) outline, solid, over the nominal dashed rectangle.
+    const points = quad.map(([x, y]) => `${x},${y}`).join(" ");
+    svg.append(svgEl("polygon", { points, class: "tele-rect-halo" }));
+    svg.append(svgEl("polygon", { points, class: "tele-estimated" }));
+    if (rectLabel) {
+      const fs = Math.max(10, Math.round(width / 55));
+      const [bx, by] = quad[3];
+      const t = svgEl("text", { x: bx + 2, y: by + fs * 1.1 < height ? by + fs * 1.1 : by - fs * 0.35,
+        class: "tele-label tele-estimated-label", "font-size": fs });
+      t.textContent = "tele found (rig=auto)";
+      svg.append(t);
+    }
+  }
   if (focus) {
     const [fx, fy] = focus;
     const r = Math.max(6, width / 70);
@@ -254,9 +270,11 @@ function drawOverlay(svg, width, height, { rect = null, focus = null, rectLabel 
 function drawOverlays() {
   const w = state.images.wide;
   const rect = currentRect();
-  drawOverlay($("overlay-wide"), w?.width, w?.height, { rect, focus: state.focus, rectLabel: true });
   const r = state.result;
-  drawOverlay($("overlay-map"), r?.width, r?.height, { rect: r?.rect, focus: state.focus });
+  // The estimate belongs to the pair it was found on: drawn while that result is shown.
+  const quad = r?.teleRig?.source === "auto" ? r.teleRig.corners_px : null;
+  drawOverlay($("overlay-wide"), w?.width, w?.height, { rect, quad, focus: state.focus, rectLabel: true });
+  drawOverlay($("overlay-map"), r?.width, r?.height, { rect: r?.rect, quad, focus: state.focus });
   drawOverlay($("overlay-bokeh"), r?.width, r?.height, { focus: state.bokeh?.focus });
 }
 
@@ -393,7 +411,7 @@ function query(params) {
 
 function rigParams() {
   return { mode: $("mode").value, stereo: $("stereo").value, zoom: $("zoom").value.trim(),
-    tele_rect: $("tele-rect").value.trim() };
+    tele_rect: $("tele-rect").value.trim(), rig: $("rig").value };
 }
 
 async function runDisparity() {
@@ -428,9 +446,11 @@ async function runDisparity() {
       throw new Error(`the disparity is ${w}×${h}, the wide image ${wide.width}×${wide.height}`);
     }
     clearResult();
+    // The rig the answer was computed with (for rig=auto, the estimated one): its rectangle is the map's.
+    const teleRig = parseTeleRig(resp.headers.get("X-Tele-Rig"));
     state.result = {
       width: w, height: h, disparity: disp.data, npy: disp.bytes, range: robustRange(disp.data),
-      rect: currentRect(), confidence: conf.data, confNpy: conf.bytes, wideName: wide.name,
+      rect: teleRig?.rect ?? currentRect(), teleRig, confidence: conf.data, confNpy: conf.bytes, wideName: wide.name,
       timings: parseServerTiming(resp.headers.get("Server-Timing")), roundTripMs: ms,
       mode: resp.headers.get("X-Fusion-Mode"), stereo: resp.headers.get("X-Stereo-Source"),
       models: resp.headers.get("X-Models"), requestId: resp.headers.get("X-Request-ID"),
@@ -507,6 +527,7 @@ function renderResult() {
   kv("Mode", r.mode ?? "?");
   kv("Stereo", r.stereo ?? "?");
   kv("Models", r.models || "none (classical)");
+  kv("Rig", describeTeleRig(r.teleRig));
   kv("Size", `${r.width}×${r.height} px`);
   kv("Valid", r.range ? `${(100 * r.range.validFraction).toFixed(1)} %` : "0 %");
   const body = $("timings").tBodies[0];
@@ -818,6 +839,7 @@ function init() {
   for (const id of ["zoom", "tele-rect"]) {
     $(id).addEventListener("input", () => { clearErrors(id === "zoom" ? "zoom" : "tele_rect", "tele"); drawOverlays(); });
   }
+  $("rig").addEventListener("change", () => clearErrors("rig"));
   for (const id of ["focal", "baseline"]) {
     $(id).addEventListener("input", () => {
       clearErrors("camera");

@@ -27,11 +27,11 @@ def test_contract_content():
                           "/v1/models", "/healthz", "/readyz", "/metrics"}
     post = paths["/v1/disparity"]["post"]
     assert set(post["requestBody"]["content"]) == {"multipart/form-data"}
-    assert {p["name"] for p in post["parameters"]} == {"mode", "stereo", "zoom", "tele_rect", "format", "output",
-                                                      "confidence", "focal_px", "baseline_m"}
+    assert {p["name"] for p in post["parameters"]} == {"mode", "stereo", "zoom", "tele_rect", "rig", "tele_x0",
+                                                      "format", "output", "confidence", "focal_px", "baseline_m"}
     ok = post["responses"]["200"]
     assert {"X-Request-ID", "X-Fusion-Mode", "X-Stereo-Source", "X-Models", "Server-Timing",
-            "Content-Disposition"} <= set(ok["headers"])
+            "Content-Disposition", "X-Tele-Rig"} <= set(ok["headers"])
     for status in ("409", "413", "415", "422", "503", "504"):
         assert "application/problem+json" in post["responses"][status]["content"]
     bokeh = {p["name"]: p for p in paths["/v1/bokeh"]["post"]["parameters"]}
@@ -84,4 +84,20 @@ def test_settings_defaults_serve_the_shipped_store():
 
     s = Settings()
     assert s.model_store == Path(__file__).resolve().parents[2] / "model_store"
-    assert s.default_mode == "full" and s.default_stereo == "classical" and s.workers * s.threads_per_worker == 2 and s.start_method == "spawn"
+    assert s.default_mode == "full" and s.default_stereo == "classical" and s.start_method == "spawn"
+
+
+def test_threads_follow_the_cpus_the_process_has(monkeypatch):
+    """Unset, threads_per_worker is an equal share of the CPUs available to the process (affinity and
+    cgroup quota), never more in total; set, it wins."""
+    from app.inference import cpu_budget
+
+    monkeypatch.setattr(cpu_budget, "available_cpus", lambda: 3)
+    monkeypatch.setattr("app.settings.available_cpus", lambda: 3)
+    assert Settings().worker_threads == 3
+    assert Settings(workers=2).worker_threads == 1
+    assert Settings(workers=4).worker_threads == 1
+    assert Settings(workers=2, threads_per_worker=2).worker_threads == 2
+    monkeypatch.setenv("TW_THREADS_PER_WORKER", "5")
+    assert Settings().worker_threads == 5
+    assert Settings().worker_threads * Settings().workers == 5

@@ -128,3 +128,28 @@ async def test_problem_body_carries_instance_and_request_id(tiny, pair):
     body = assert_problem(r, 422)
     assert body["instance"] == "/v1/disparity" and body["request_id"] == "err-1"
     assert r.headers["x-request-id"] == "err-1"
+
+
+# -- malformed bodies: 422 everywhere, like every other validation failure ------------------------------
+@pytest.mark.parametrize("body", [b"\x80abc", b"\xff\xfe", b"\xc3\x28", b'{"mode": "prop"', b"not json", b"",
+                                  b'["prop"]', b'{"mode": "prop", "extra": 1}'],
+                         ids=["not-utf8", "bom-only", "bad-utf8-pair", "truncated", "not-json", "empty", "array",
+                              "extra-field"])
+async def test_malformed_json_body_is_422(tiny, body):
+    r = await tiny.put("/v1/fusion-modes/default", content=body, headers={"content-type": "application/json"})
+    problem = assert_problem(r, 422)
+    assert problem["type"].endswith("/validation") and problem["errors"]
+    assert problem["errors"][0]["loc"][0] == "body"
+
+
+async def test_broken_multipart_body_is_422(tiny):
+    r = await tiny.post("/v1/disparity", content=b"--XyZ\r\nthis is not multipart",
+                        headers={"content-type": "multipart/form-data"})  # no boundary parameter
+    problem = assert_problem(r, 422, "body")
+    assert problem["type"].endswith("/validation")
+
+
+async def test_default_mode_body_over_the_limit_is_413(tiny):
+    r = await tiny.put("/v1/fusion-modes/default", content=b"{}",
+                       headers={"content-type": "application/json", "content-length": str(10 ** 12)})
+    assert_problem(r, 413, "limit")

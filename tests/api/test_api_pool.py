@@ -1,5 +1,6 @@
-"""The worker pool through HTTP: backpressure (503 + Retry-After), timeouts (504, the job dropped),
-and a worker killed mid-job (a 5xx for its request, the others unaffected, /readyz honest, recovery).
+"""The worker pool through HTTP: backpressure (503 + Retry-After), timeouts (504, the job dropped), a
+worker killed mid-job (its job retried once on another worker, the others unaffected, /readyz honest,
+recovery) and a poison input that kills two workers (500, not retried a third time).
 
 The slow jobs come from ``api_fakes.sleepy_execute``, which sleeps for the seconds a request id names
 before running the real job."""
@@ -12,11 +13,12 @@ import re
 import signal
 import threading
 import time
+import uuid
 from multiprocessing import Pipe
 
 import pytest
 
-from api_fakes import sleepy_execute
+from api_fakes import crash_marker, sleepy_execute
 from conftest import running_app, wait_ready
 from helpers import assert_problem, files
 
@@ -104,37 +106,75 @@ async def test_timeout_drops_the_waiting_job(slow, pair):
     assert (await slow.post(URL, files=files(pair))).status_code == 200
 
 
-async def test_worker_crash_is_contained_and_recovered(crashy, pair):
+async def _wait_for_worker_running(pool, request_id: str, timeout_s: float = 10):
+    deadline = time.monotonic() + timeout_s
+    while True:
+        victim = next((w for w in pool.status().workers if w.request_id == request_id), None)
+        if victim is not None:
+            return victim
+        assert time.monotonic() < deadline, pool.status()
+        await asyncio.sleep(0.02)
+
+
+async def test_killed_worker_is_replaced_and_its_job_retried(crashy, pair):
+    """SIGKILL the worker running a request: the request still gets its 200 (the job runs again on the
+    other worker), the bystander is unaffected, /readyz is 503 until the replacement is ready."""
     app, client = crashy
     pool = app.state.service.pool
+    before = (await client.get("/metrics")).text
     victim_task = asyncio.create_task(
-        client.post(URL, files=files(pair), headers={"X-Request-ID": "victim-sleep=20"}))
+        client.post(URL, files=files(pair), headers={"X-Request-ID": "victim-sleep=2"}))
+    victim = await _wait_for_worker_running(pool, "victim-sleep=2")
     bystander_task = asyncio.create_task(
         client.post(URL, files=files(pair), headers={"X-Request-ID": "bystander-sleep=1.5"}))
-    deadline = time.monotonic() + 10
-    victim = None
-    while victim is None:
-        assert time.monotonic() < deadline, pool.status()
-        victim = next((w for w in pool.status().workers if w.request_id == "victim-sleep=20"), None)
-        await asyncio.sleep(0.02)
+    await _wait_for_worker_running(pool, "bystander-sleep=1.5")
     os.kill(victim.pid, signal.SIGKILL)
-    r = await victim_task
-    assert_problem(r, 500, "died", "SIGKILL", "replaced")
-    assert r.json()["type"].endswith("/worker-crashed")
+    await asyncio.sleep(0.3)
     ready = await client.get("/readyz")
-    assert ready.status_code == 503 and ready.json()["ready"] is False
-    states = {w["index"]: w["state"] for w in ready.json()["workers"]}
-    assert states[victim.index] in ("dead", "starting")
-    assert (await bystander_task).status_code == 200  # the other worker carried on
+    assert_problem(ready, 503, "worker", "died", "SIGKILL")
+    assert ready.json()["ready"] is False
+    assert ready.json()["workers"][victim.index]["state"] in ("dead", "starting")
+    r = await victim_task
+    assert r.status_code == 200, r.text  # retried once, on another (fresh) worker
+    assert r.json()["width"] == pair.wide.shape[1]
+    assert (await bystander_task).status_code == 200
     await wait_ready(client, 120)
     st = (await client.get("/readyz")).json()
-    assert st["ready"] is True and st["workers"][victim.index]["restarts"] == 1
+    assert st["ready"] is True and st["workers"][victim.index]["restarts"] >= 1
     assert st["workers"][victim.index]["pid"] != victim.pid
     rs = await asyncio.gather(*(client.post(URL, files=files(pair)) for _ in range(3)))
     assert [r.status_code for r in rs] == [200, 200, 200]
-    text = (await client.get("/metrics")).text
-    assert counter(text, 'tw_jobs_total{outcome="crashed"}') == 1
-    assert counter(text, "tw_worker_restarts_total") == 1
+    after = (await client.get("/metrics")).text
+    for outcome in ("crashed", "retried"):
+        name = f'tw_jobs_total{{outcome="{outcome}"}}'
+        assert counter(after, name) == counter(before, name) + 1, outcome
+    assert counter(after, 'tw_jobs_total{outcome="poisoned"}') == counter(before, 'tw_jobs_total{outcome="poisoned"}')
+
+
+async def test_job_that_kills_one_worker_gets_its_answer(crashy, pair):
+    app, client = crashy
+    rid = f"crash-once-{uuid.uuid4().hex}"
+    try:
+        r = await client.post(URL, files=files(pair), headers={"X-Request-ID": rid})
+        assert r.status_code == 200, r.text
+        assert crash_marker(rid).exists()  # it did kill the first worker
+    finally:
+        crash_marker(rid).unlink(missing_ok=True)
+    await wait_ready(client, 120)
+
+
+async def test_poison_input_kills_two_workers_and_is_not_retried_again(crashy, pair):
+    app, client = crashy
+    before = (await client.get("/metrics")).text
+    restarts0 = counter(before, "tw_worker_restarts_total")
+    r = await client.post(URL, files=files(pair), headers={"X-Request-ID": "crash-always"})
+    body = assert_problem(r, 500, "two workers", "poison", "not retried")
+    assert body["type"].endswith("/poison-input") and body["detail"].count("SIGKILL") == 2
+    await wait_ready(client, 120)
+    after = (await client.get("/metrics")).text
+    assert counter(after, 'tw_jobs_total{outcome="poisoned"}') == counter(before, 'tw_jobs_total{outcome="poisoned"}') + 1
+    assert counter(after, "tw_worker_restarts_total") == restarts0 + 2  # two workers, not three
+    assert (await client.post(URL, files=files(pair))).status_code == 200
 
 
 # -- the worker loop itself, in-process: a job that arrives after its deadline is skipped ---------------
@@ -147,16 +187,15 @@ def _execute(state, job):
 
 
 async def test_worker_skips_a_job_past_its_deadline():
-    import cv2
-    import torch
+    import pickle
 
-    from app.inference.worker_pool import WorkerSpec, _worker_main
-
-    threads = (torch.get_num_threads(), cv2.getNumThreads())  # the loop sets them; put them back after
+    from app.inference.worker_pool import WorkerSpec
+    from app.inference.worker_process import worker_main
 
     parent, child = Pipe()
     spec = WorkerSpec("unused", threads=1, warmup=False, setup=_setup, execute=_execute)
-    t = threading.Thread(target=_worker_main, args=(child, 0, spec), daemon=True)
+    # parent_pid None: the loop in this thread, without the process-wide signal and thread settings
+    t = threading.Thread(target=worker_main, args=(child, 0, pickle.dumps(spec), {}, None), daemon=True)
     t.start()
     assert parent.recv()[0] == "ready"
     parent.send((1, time.monotonic() - 1, "late", "job-1"))
@@ -167,5 +206,3 @@ async def test_worker_skips_a_job_past_its_deadline():
     parent.send(None)
     t.join(5)
     assert not t.is_alive()
-    torch.set_num_threads(threads[0])
-    cv2.setNumThreads(threads[1])

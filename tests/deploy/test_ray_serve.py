@@ -143,15 +143,20 @@ class _Response:
 
 
 class _Handle:
+    """``outcome``: what every call gives, or a list of what the calls give in turn."""
+
     app_name, deployment_name = APP, ray_serve.MODEL_DEPLOYMENT
 
     def __init__(self, outcome):
+        self.outcomes = list(outcome) if isinstance(outcome, list) else None
         self.response = _Response(outcome)
         self.calls = []
         self.run_job = self
 
     def remote(self, job, deadline_unix_s, request_id):
         self.calls.append((job, deadline_unix_s, request_id))
+        if self.outcomes is not None:
+            self.response = _Response(self.outcomes.pop(0))
         return self.response
 
 
@@ -170,7 +175,7 @@ def test_runner_maps_serve_outcomes_to_domain_errors():
     from ray.exceptions import ActorDiedError, RayTaskError
     from ray.serve.exceptions import BackPressureError
 
-    from app.errors import InvalidInput, JobTimeout, Overloaded, WorkerCrashed
+    from app.errors import InvalidInput, JobTimeout, Overloaded, PoisonInput, WorkerCrashed
 
     result = ray_serve.ReplicaOutcome("the result", 40.0, 1234)
     out, runner, handle = _run(result)
@@ -189,8 +194,13 @@ def test_runner_maps_serve_outcomes_to_domain_errors():
     exc, runner, _ = _run(RayTaskError("run_job", "traceback", KeyError("bug")))
     assert not isinstance(exc, InvalidInput) and "KeyError" in str(exc)  # a bug stays a 500
 
-    exc, runner, _ = _run(ActorDiedError())
-    assert isinstance(exc, WorkerCrashed) and runner.counters["crashed"] == 1
+    # A replica that dies: the job is sent once more; when that replica dies too, it is a poison input.
+    exc, runner, handle = _run(ActorDiedError())
+    assert isinstance(exc, PoisonInput) and isinstance(exc, WorkerCrashed) and "two replicas" in str(exc)
+    assert len(handle.calls) == 2 and runner.counters["crashed"] == 2 and runner.counters["poisoned"] == 1
+    out, runner, handle = _run([ActorDiedError(), result])
+    assert out.result == "the result" and len(handle.calls) == 2
+    assert runner.counters["retried"] == 1 and runner.counters["poisoned"] == 0
 
     t0 = time.monotonic()
     exc, runner, handle = _run(30.0, timeout_s=0.3)

@@ -98,6 +98,37 @@ def test_warmup_runs(pipeline):
     pipeline.warmup()
 
 
+def test_warmup_reaches_every_stage_in_two_runs_and_checks_the_answer(pipeline, empty_store, monkeypatch):
+    """Two runs (full with classical stereo, ds_fgs with learned) reach every stage and every loaded
+    network; without models, prop alone. A model that answers NaN stops the worker from being ready."""
+    from app.errors import ModelIntegrityError
+
+    seen: list[tuple[str, set[str]]] = []
+    run = Pipeline.run
+
+    def spy(self, request):
+        result = run(self, request)
+        seen.append((request.mode, set(result.timings_ms) - {"pipeline"}))
+        return result
+
+    monkeypatch.setattr(Pipeline, "run", spy)
+    timings = pipeline.warmup()
+    assert list(timings) == ["full/classical", "ds_fgs/learned"]
+    stages = set().union(*(s for _, s in seen))
+    assert {"sgbm", "completion", "mt-tw-smnet", "rgbd-shg-sidenet", "shg-fusion", "fgs"} <= stages
+    seen.clear()
+    assert list(Pipeline(ModelRegistry.load(empty_store)).warmup()) == ["prop/classical"]
+
+    def nan_answer(self, request):
+        result = run(self, request)
+        return type(result)(result.disparity * np.nan, result.confidence * np.nan, result.mode, result.stereo,
+                            result.models, result.timings_ms)
+
+    monkeypatch.setattr(Pipeline, "run", nan_answer)
+    with pytest.raises(ModelIntegrityError, match="non-finite"):
+        pipeline.warmup()
+
+
 def test_a_prior_channel_gets_the_completion_settings_it_was_trained_with(tiny_store, tmp_path, request_of,
                                                                         monkeypatch):
     """A model records the completion settings of its training prior; the pipeline feeds it exactly those,

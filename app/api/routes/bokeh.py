@@ -10,7 +10,7 @@ from fastapi.responses import Response
 from app.api.deps import RequestIdDep, ServiceDep
 from app.api.problems import problem_responses
 from app.api.responses import RESULT_HEADERS, binary_response
-from app.api.routes.disparity import ModeQuery, StereoQuery, TeleRectQuery, ZoomQuery
+from app.api.routes.disparity import ModeQuery, RigQuery, StereoQuery, TeleRectQuery, TeleX0Query, ZoomQuery
 from app.api.schemas import ImageFormat
 from app.render import DEFAULT_MAX_RADIUS, DEFAULT_STRENGTH, MAX_RADIUS_LIMIT
 from app.services.inference import BokehRequest
@@ -49,6 +49,8 @@ async def post_bokeh(
     stereo: StereoQuery = None,
     zoom: ZoomQuery = 2.0,
     tele_rect: TeleRectQuery = None,
+    rig: RigQuery = None,
+    tele_x0: TeleX0Query = None,
     format: Annotated[ImageFormat, Query(description="jpeg or png.")] = ImageFormat.jpeg,
 ) -> Response:
     result = await service.bokeh(BokehRequest(
@@ -56,6 +58,7 @@ async def post_bokeh(
         tele=await tele.read() if tele is not None else None,
         disparity=await disparity.read() if disparity is not None else None,
         strength=strength, max_radius=max_radius, mode=mode.value if mode else None,
-        stereo=stereo.value if stereo else None, zoom=zoom, tele_rect=tele_rect, format=format.value,
+        stereo=stereo.value if stereo else None, zoom=zoom, tele_rect=tele_rect,
+        rig=rig.value if rig else None, tele_x0=tele_x0, format=format.value,
         request_id=request_id))
     return binary_response(result)

@@ -13,7 +13,8 @@ router = APIRouter()
 
 
 @router.get("/fusion-modes", response_model=FusionModesOut, tags=["fusion modes"],
-            summary="The fusion modes, whether each can run with the loaded models, and the default")
+            summary="The fusion modes, whether each can run with the loaded models, and the default",
+            responses=problem_responses(500))
 async def get_fusion_modes(service: ServiceDep) -> FusionModesOut:
     modes = [FusionModeOut(name=m.name, description=m.description, models=list(m.models), paper_row=m.paper_row,
                            available=m.available, reason=m.reason,
@@ -25,13 +26,13 @@ async def get_fusion_modes(service: ServiceDep) -> FusionModesOut:
 
 @router.put("/fusion-modes/default", response_model=DefaultModeOut, tags=["fusion modes"],
             summary="Change the mode of later requests that name none",
-            responses=problem_responses(409, 422))
+            responses=problem_responses(409, 413, 422, 500))
 async def put_default_mode(body: DefaultModeIn, service: ServiceDep) -> DefaultModeOut:
     return DefaultModeOut(default=service.set_default_mode(body.mode.value))
 
 
 @router.get("/models", response_model=ModelsOut, tags=["models"],
-            summary="Every model found in the model store, loaded or not")
+            summary="Every model found in the model store, loaded or not", responses=problem_responses(500))
 async def get_models(service: ServiceDep) -> ModelsOut:
     return ModelsOut(models=[ModelOut(name=c.name, version=c.version, architecture=c.architecture,
                                       profile=c.profile, sha256=c.sha256, loaded=c.loaded, metrics=c.metrics,

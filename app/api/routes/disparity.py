@@ -10,7 +10,7 @@ from fastapi.responses import Response
 from app.api.deps import RequestIdDep, ServiceDep
 from app.api.problems import problem_responses
 from app.api.responses import RESULT_HEADERS, binary_response, summary_response
-from app.api.schemas import FusionModeName, MapFormat, MapOutput, StereoName
+from app.api.schemas import FusionModeName, MapFormat, MapOutput, RigMode, StereoName
 from app.services.inference import DisparityRequest
 
 router = APIRouter(tags=["disparity"])
@@ -26,6 +26,15 @@ ZoomQuery = Annotated[float, Query(description="Tele zoom factor: the tele FOV i
 TeleRectQuery = Annotated[str | None, Query(
     description="The tele FOV as 'x0,y0,x1,y1' in wide pixels, half-open; overrides zoom.",
     examples=["310,93,931,281"])]
+RigQuery = Annotated[RigMode | None, Query(
+    description="nominal (default): the tele FOV is tele_rect, else the centred W/zoom x H/zoom rectangle. auto: "
+                "estimate its scale, roll and vertical offset from the two images (around that nominal rig) and "
+                "rectify the tele before stereo; the X-Tele-Rig header says what was found. An estimate that "
+                "cannot be trusted answers 422 saying why (pass tele_rect then). docs/rig.md.")]
+TeleX0Query = Annotated[float | None, Query(
+    description="rig=auto only: the left edge of the tele FOV at infinity in wide pixels (a per-device "
+                "calibration). The horizontal offset cannot be seen in one pair; without it the nominal "
+                "centred one is kept unless points at infinity disprove it.")]
 
 
 @router.post(
@@ -52,6 +61,8 @@ async def post_disparity(
     stereo: StereoQuery = None,
     zoom: ZoomQuery = 2.0,
     tele_rect: TeleRectQuery = None,
+    rig: RigQuery = None,
+    tele_x0: TeleX0Query = None,
     format: Annotated[MapFormat | None, Query(
         description="png16 (default for disparity; refused for depth and confidence, whose values it cannot "
                     "hold), npy (default for depth and confidence), npz (the map and the confidence as "
@@ -66,8 +77,8 @@ async def post_disparity(
     result = await service.disparity(DisparityRequest(
         wide=await wide.read(), tele=await tele.read(), mode=mode.value if mode else None,
         stereo=stereo.value if stereo else None, zoom=zoom, tele_rect=tele_rect,
-        format=format.value if format else None, output=output.value, confidence=confidence,
-        focal_px=focal_px, baseline_m=baseline_m, request_id=request_id))
+        rig=rig.value if rig else None, tele_x0=tele_x0, format=format.value if format else None,
+        output=output.value, confidence=confidence, focal_px=focal_px, baseline_m=baseline_m, request_id=request_id))
     if result.result.summary is not None:
         return summary_response(result)
     return binary_response(result)

@@ -28,3 +28,30 @@ export function teleRect(width, height, zoom, rectText) {
   if (rect === undefined) return null;
   return rect ?? centredRect(width, height, zoom);
 }
+
+/** The X-Tele-Rig header (compact JSON, the API's TeleRig schema) -> an object with at least `source`,
+ *  `rect` and `corners_px`, or null when it is absent or malformed (the page then draws no estimate). */
+export function parseTeleRig(header) {
+  if (!header) return null;
+  let rig;
+  try {
+    rig = JSON.parse(header);
+  } catch {
+    return null;
+  }
+  const isQuad = Array.isArray(rig?.corners_px) && rig.corners_px.length === 4
+    && rig.corners_px.every((p) => Array.isArray(p) && p.length === 2 && p.every(Number.isFinite));
+  const isRect = Array.isArray(rig?.rect) && rig.rect.length === 4 && rig.rect.every(Number.isInteger);
+  return typeof rig?.source === "string" && isQuad && isRect ? rig : null;
+}
+
+/** One line about a rig for the run details, e.g. "auto: zoom 2.031, roll 0.62°, 412 inliers, residual 0.14 px". */
+export function describeTeleRig(rig) {
+  if (!rig) return "?";
+  const zoom = `zoom ${Number(rig.zoom).toFixed(3)}`;
+  if (rig.source !== "auto") return `${rig.source}: ${rig.rect.join(",")} (${zoom})`;
+  const x = rig.x_source === "nominal" ? "" : `, x from ${rig.x_source}`;
+  const model = rig.model === "similarity" ? "" : `, ${rig.model}`;
+  return `auto: ${rig.rect.join(",")} (${zoom}, roll ${Number(rig.rotation_deg).toFixed(2)}°, `
+    + `${rig.inliers} inliers, residual ${Number(rig.residual_px).toFixed(2)} px${model}${x})`;
+}
