@@ -43,19 +43,20 @@ DESCRIPTION = (
 RunnerFactory = Callable[[Settings], AbstractAsyncContextManager[Any]]
 
 
-def worker_pool_runner(execute: Callable[[Any, Any], Any] | None = None) -> RunnerFactory:
+def worker_pool_runner(execute: Callable[[Any, Any], Any] | None = None, started: Any = None) -> RunnerFactory:
     """The single-machine runner: the worker pool of ``settings.workers`` processes, each running
-    ``execute`` (:func:`app.inference.jobs.execute` by default) on its own pipeline."""
+    ``execute`` (:func:`app.inference.jobs.execute` by default) on its own pipeline. ``started``: a pool
+    started already (:mod:`app.deploy.local` starts it before it imports the web stack, so that the
+    workers boot meanwhile); it is stopped on exit like one started here."""
 
     @asynccontextmanager
     async def start(settings: Settings) -> AsyncIterator[Any]:
-        from app.inference import jobs
-        from app.inference.worker_pool import WorkerPool, WorkerSpec
+        from app.inference.worker_pool import WorkerPool
 
-        spec = WorkerSpec(str(settings.model_store.resolve()), settings.worker_threads, settings.warmup,
-                          settings.log_level, execute=execute or jobs.execute)
-        pool = WorkerPool(spec, settings.workers, settings.queue_size, settings.start_method)
-        pool.start()
+        pool = started
+        if pool is None:
+            pool = WorkerPool.for_settings(settings, execute)
+            pool.start()
         try:
             yield pool
         finally:

@@ -40,6 +40,8 @@ CONFIGS = {
     "2 threads + passive OpenMP": (2, _PASSIVE),
     "2 threads + BLAS 1 thread": (2, _BLAS1),
     "2 threads + OpenCV sleeps": (2, _CV_SLEEP),
+    "2 threads + GOMP_SPINCOUNT=10000": (2, {"GOMP_SPINCOUNT": "10000"}),
+    "2 threads + GOMP_SPINCOUNT=100000": (2, {"GOMP_SPINCOUNT": "100000"}),
     "after: 2 threads, thread_environment": (2, {**_PASSIVE, **_BLAS1, **_CV_SLEEP}),
     "1 thread, thread_environment": (1, {**_PASSIVE, **_BLAS1, **_CV_SLEEP}),
 }

@@ -5,7 +5,7 @@
     python benchmarks/startup_bench.py --host ray --busy
 
 For each of ``--repeat`` runs it starts ``python -m app serve`` (``--engine ray`` with a local Ray
-instance of its own) on a loopback port, polls /readyz every 20 ms and records when it first answers
+instance of its own) on a loopback port, polls /readyz every 100 ms and records when it first answers
 200, counted from the moment the process was started. It then sends ``--requests`` requests in turn
 (mode full, stereo classical, a textured 1242x375 pair, format npy) and reports the first one after
 ready against the tenth, sends SIGTERM to the server's process group and times the exit.
@@ -50,6 +50,30 @@ def log_events(text: str) -> list[dict]:
     return out
 
 
+def tree_cpu_s(root: int) -> float:
+    """CPU seconds (user + system) used so far by a process and everything below it, the exited children
+    it has reaped included: what the start-up cost, whatever the other load on the machine."""
+    parents: dict[int, list[int]] = {}
+    stats: dict[int, list[str]] = {}
+    for entry in os.listdir("/proc"):
+        if entry.isdigit():
+            try:
+                fields = Path(f"/proc/{entry}/stat").read_text().rsplit(")", 1)[1].split()
+            except OSError:
+                continue
+            stats[int(entry)] = fields
+            parents.setdefault(int(fields[1]), []).append(int(entry))
+    tick = os.sysconf("SC_CLK_TCK")
+    total, todo = 0.0, [root]
+    while todo:
+        pid = todo.pop()
+        f = stats.get(pid)
+        if f is not None:
+            total += sum(int(v) for v in f[11:15]) / tick  # utime, stime, cutime, cstime
+        todo += parents.get(pid, [])
+    return total
+
+
 def one_run(args, body: dict) -> dict:
     port = free_port()
     log = Path(tempfile.mkdtemp(prefix="tw-startup-")) / "server.log"
@@ -72,8 +96,9 @@ def one_run(args, body: dict) -> dict:
                         break
                 except httpx.TransportError:
                     pass
-                time.sleep(0.02)
+                time.sleep(0.1)  # a probe ten times a second: finer than any orchestrator's, yet cheap
             ready_s = time.monotonic() - t0
+            ready_cpu_s = tree_cpu_s(proc.pid)
             url = "/v1/disparity?mode=full&stereo=classical&format=npy"
             ms = []
             for _ in range(args.requests):
@@ -93,7 +118,7 @@ def one_run(args, body: dict) -> dict:
     events = log_events(log.read_text())
     worker = next((e for e in events if e.get("msg", "").startswith("worker") and "since_process_start_ms" in e), {})
     setup = next((e for e in events if e.get("msg") == "pipeline set up"), {})
-    return {"ready_s": round(ready_s, 2), "first_ms": round(ms[0], 1),
+    return {"ready_s": round(ready_s, 2), "cpu_to_ready_s": round(ready_cpu_s, 1), "first_ms": round(ms[0], 1),
             "tenth_ms": round(ms[9], 1) if len(ms) >= 10 else None,
             "median_2_to_n_ms": round(statistics.median(ms[1:]), 1) if len(ms) > 1 else None,
             "stop_s": round(stop_s, 2), "exit_status": status,
@@ -121,7 +146,8 @@ def main(argv: list[str] | None = None) -> int:
         else:
             row = one_run(args, body)
         rows.append(row)
-        print(f"{args.host} {'one core busy' if args.busy else 'idle'} run {i + 1}: ready {row['ready_s']} s, "
+        print(f"{args.host} {'one core busy' if args.busy else 'idle'} run {i + 1}: ready {row['ready_s']} s "
+              f"({row['cpu_to_ready_s']} CPU-s), "
               f"first request {row['first_ms']} ms, tenth {row['tenth_ms']} ms (median 2..n "
               f"{row['median_2_to_n_ms']} ms), stop {row['stop_s']} s (exit {row['exit_status']}), load average "
               f"{row['load_average_1m']}\n    worker: {row['worker']}\n    setup: {row['setup']}", flush=True)

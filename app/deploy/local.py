@@ -25,13 +25,14 @@ import os
 import signal
 import sys
 from types import FrameType
-from typing import Any, Callable, NoReturn
+from typing import TYPE_CHECKING, Any, Callable, NoReturn
 
 import uvicorn
-from fastapi import FastAPI
 
-from app.main import create_app
 from app.settings import Settings
+
+if TYPE_CHECKING:
+    from fastapi import FastAPI
 
 log = logging.getLogger(__name__)
 
@@ -104,11 +105,25 @@ def serve(host: str, port: int, log_level: str = "info", settings: Settings | No
           executor: Callable[[Any, Any], Any] | None = None) -> int:
     """Serve until SIGTERM/SIGINT, drain, stop; 0 after a clean stop, 3 when the app failed to start.
     ``executor``: as in :func:`app.main.create_app` (tests wrap jobs with it)."""
+    from app.inference.worker_pool import WorkerPool
+    from app.services import jsonlog
+
     settings = settings or Settings()
-    app = create_app(settings, executor=executor)
-    # The backstop for a client that keeps its connection busy after the drain (a slow download, say).
-    config = uvicorn.Config(app, host=host, port=port, log_level=log_level,
-                            timeout_graceful_shutdown=max(1, math.ceil(settings.shutdown_grace_s)))
-    server = GracefulServer(config, app)
-    server.run()
+    jsonlog.configure(settings.log_level)
+    # The workers first: each boots (imports torch, loads and verifies the models) while this process
+    # imports the web stack and loads its own registry, so that start-up takes the longer of the two
+    # instead of their sum. Nothing imported so far loads torch.
+    pool = WorkerPool.for_settings(settings, executor)
+    pool.start()
+    try:
+        from app.main import create_app, worker_pool_runner
+
+        app = create_app(settings, runner=worker_pool_runner(started=pool))
+        # The backstop for a client that keeps its connection busy after the drain (a slow download, say).
+        config = uvicorn.Config(app, host=host, port=port, log_level=log_level,
+                                timeout_graceful_shutdown=max(1, math.ceil(settings.shutdown_grace_s)))
+        server = GracefulServer(config, app)
+        server.run()
+    finally:
+        pool.stop(0.0)  # a no-op after the app's own stop; ends the workers if the app never started
     return 0 if server.started else 3

@@ -45,7 +45,7 @@ from concurrent.futures import Future, InvalidStateError
 from dataclasses import dataclass, field
 from multiprocessing.connection import wait
 from multiprocessing.reduction import ForkingPickler
-from typing import Any, Callable
+from typing import TYPE_CHECKING, Any, Callable
 
 from app import errors
 from app.errors import JobTimeout, Overloaded, PoisonInput
@@ -53,12 +53,16 @@ from app.inference import jobs
 from app.inference.cpu_budget import thread_environment
 from app.inference.worker_process import SHUTDOWN_SIGNALS, worker_main
 
+if TYPE_CHECKING:
+    from app.settings import Settings
+
 log = logging.getLogger(__name__)
 
-# Error classes a worker may send back by name; anything else arrives as a WorkerError.
-_DOMAIN_ERRORS: dict[str, type[Exception]] = {
-    name: getattr(errors, name) for name in errors.__all__ if isinstance(getattr(errors, name), type)
-}
+def _domain_error(name: str) -> type[Exception] | None:
+    """The error class a worker sent back by name (one of ``app.errors.__all__``); anything else arrives
+    as a WorkerError. Looked up when needed: RigError's module loads torch, which this module does not."""
+    cls = getattr(errors, name, None) if name in errors.__all__ else None
+    return cls if isinstance(cls, type) else None
 
 _RESTART_BACKOFF_S = (0.0, 1.0, 2.0, 5.0, 10.0, 30.0)
 
@@ -154,6 +158,14 @@ class _Slot:
 
 class WorkerPool:
     """See the module docstring. Use :meth:`start`, then :meth:`run` (async) or :meth:`submit`."""
+
+    @classmethod
+    def for_settings(cls, settings: Settings, execute: Callable[[Any, Any], Any] | None = None) -> WorkerPool:
+        """The service's pool: ``settings.workers`` workers of ``settings.worker_threads`` threads each,
+        running ``execute`` (:func:`app.inference.jobs.execute` by default) on the settings' model store."""
+        spec = WorkerSpec(str(settings.model_store.resolve()), settings.worker_threads, settings.warmup,
+                          settings.log_level, execute=execute or jobs.execute)
+        return cls(spec, settings.workers, settings.queue_size, settings.start_method)
 
     def __init__(self, spec: WorkerSpec, workers: int = 1, queue_size: int = 8,
                  start_method: str = "spawn") -> None:
@@ -427,7 +439,7 @@ class WorkerPool:
         elif kind == "error":
             self.counters["failed"] += 1
             name, text, retry = msg[3], msg[4], msg[5]
-            cls = _DOMAIN_ERRORS.get(name)
+            cls = _domain_error(name)
             if cls is Overloaded:
                 exc: BaseException = Overloaded(text, retry_after_s=retry or 1)
             elif cls is not None:
