@@ -30,12 +30,21 @@ class DataConfig:
     is prepared at full size and resized to the working width like ``render: full``, and ``kind_repeat``
     lists each training scene of a kind that many times per epoch (Middlebury has 8 rooms to KITTI's
     124 streets). ``gray_prob`` turns that share of training images grey (KITTI 2012 is grey, users send
-    colour: one model must serve both)."""
+    colour: one model must serve both).
+
+    ``flip_prob`` mirrors that share of training crops left to right, every map and the tele rect with
+    them; ``jitter`` j scales each training image's brightness by a factor in [1 - j, 1 + j] and raises it
+    to a gamma in [1 / (1 + j), 1 + j]. Both exist because a real split is small (136 pairs): without them
+    the network sees each street exactly as it was, once per epoch. A mirror swaps which camera is on the
+    left, so it is refused for MT-TW-SMNet, whose stereo branch matches the two; the completion networks
+    see wide-frame maps only."""
 
     source: str = "synthetic"
     root: str = ""
     kind_repeat: dict[str, int] = field(default_factory=dict)
     gray_prob: float = 0.0
+    flip_prob: float = 0.0
+    jitter: float = 0.0
     cache_dir: str = "data/prepared"
     families: tuple[str, ...] = ("street", "indoor", "layers")
     hw: tuple[int, int] = (128, 384)
@@ -106,6 +115,12 @@ class TrainConfig:
             raise ValueError("data.source realstereo needs data.root, the real stereo folder")
         if not 0 <= self.data.gray_prob <= 1:
             raise ValueError(f"data.gray_prob must be in [0, 1], got {self.data.gray_prob}")
+        if not 0 <= self.data.flip_prob <= 1:
+            raise ValueError(f"data.flip_prob must be in [0, 1], got {self.data.flip_prob}")
+        if not 0 <= self.data.jitter < 1:
+            raise ValueError(f"data.jitter must be in [0, 1), got {self.data.jitter}")
+        if self.data.flip_prob > 0 and self.architecture == "mt-tw-smnet":
+            raise ValueError("data.flip_prob mirrors the pair, which swaps the cameras: not for MT-TW-SMNet's stereo")
         if self.data.render == "full" and self.data.hw[1] != self.work_width:
             raise ValueError(f"with render: full, data.hw is the training crop and its width must be the working "
                              f"width {self.work_width}, got {self.data.hw[1]}")

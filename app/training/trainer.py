@@ -47,7 +47,7 @@ class PreparedDataset:
 
     def __init__(self, cache_dir: Path, split: str, n: int, maxdisp: int, multiple: int = 1,
                  exclude_families: tuple[str, ...] = (), kind_repeat: dict[str, int] | None = None,
-                 gray_prob: float = 0.0) -> None:
+                 gray_prob: float = 0.0, flip_prob: float = 0.0, jitter: float = 0.0) -> None:
         self.paths = [sample_path(cache_dir, split, i) for i in range(n)]
         missing = [p for p in self.paths if not p.exists()]
         if missing:
@@ -62,6 +62,8 @@ class PreparedDataset:
             pairs = [(p, k) for p, k in zip(self.paths, self.kinds) for _ in range(int(kind_repeat.get(k, 1)))]
             self.paths, self.kinds = [p for p, _ in pairs], [k for _, k in pairs]
         self.gray_prob = float(gray_prob)
+        self.flip_prob = float(flip_prob)
+        self.jitter = float(jitter)
         self.maxdisp = maxdisp
         self.multiple = max(1, int(multiple))
         self._cache: dict[int, dict[str, torch.Tensor]] = {}
@@ -115,9 +117,13 @@ class PreparedDataset:
         if self.gray_prob > 0:
             items = [dict(it, wide=_grey(it["wide"]), tele_w=_grey(it["tele_w"])) if rng.random() < self.gray_prob
                      else it for it in items]
+        if self.flip_prob > 0:
+            items = [_mirror(it) if rng.random() < self.flip_prob else it for it in items]
         out = {k: torch.stack([it[k] for it in items]).to(device) for k in items[0]}
         out["wide"] = out["wide"].float() / 255.0
         out["tele_w"] = out["tele_w"].float() / 255.0
+        if self.jitter > 0:
+            out["wide"], out["tele_w"] = _photometric(out["wide"], out["tele_w"], self.jitter, rng)
         return out
 
 
@@ -127,6 +133,29 @@ def _grey(image: torch.Tensor) -> torch.Tensor:
     w = torch.tensor([0.299, 0.587, 0.114]).view(3, 1, 1)
     g = (image.float() * w).sum(0, keepdim=True).round().clamp(0, 255).to(image.dtype)
     return g.expand(3, -1, -1).contiguous()
+
+
+def _mirror(item: dict[str, torch.Tensor]) -> dict[str, torch.Tensor]:
+    """An item mirrored left to right: every map, and the tele rect with them (x -> W - x)."""
+    out = {k: v.flip(-1) if v.dim() >= 2 else v for k, v in item.items()}
+    W = item["disparity"].shape[-1]
+    x0, y0, x1, y1 = item["tele_rect"].tolist()
+    out["tele_rect"] = torch.tensor([W - x1, y0, W - x0, y1], dtype=torch.int64)
+    return out
+
+
+def _photometric(wide: torch.Tensor, tele_w: torch.Tensor, strength: float,
+                 rng: np.random.Generator) -> tuple[torch.Tensor, torch.Tensor]:
+    """(B, 3, H, W) images in [0, 1] with one random brightness gain and gamma per sample, the same for
+    both cameras of a pair (see DataConfig.jitter)."""
+    b = wide.shape[0]
+    gain = torch.from_numpy(rng.uniform(1 - strength, 1 + strength, b).astype(np.float32)).view(b, 1, 1, 1)
+    gamma = torch.from_numpy(np.exp(rng.uniform(-1, 1, b) * np.log1p(strength)).astype(np.float32)).view(b, 1, 1, 1)
+
+    def apply(x: torch.Tensor) -> torch.Tensor:
+        return (x.clamp(0, 1) ** gamma.to(x.device) * gain.to(x.device)).clamp(0, 1)
+
+    return apply(wide), apply(tele_w)
 
 
 def _members(path: Path) -> list[str]:
@@ -224,13 +253,19 @@ def validate(task, data: PreparedDataset, device: torch.device, seed: int,
     return out
 
 
+def _augmentation(d) -> str:
+    parts = ([f"{d.flip_prob:.0%} mirrored"] if d.flip_prob else []) + ([f"brightness/gamma jitter {d.jitter}"]
+                                                                        if d.jitter else [])
+    return "".join(", " + p for p in parts)
+
+
 def describe_data(cfg: TrainConfig) -> str:
     """The training data in one line, for the manifest."""
     d = cfg.data
     if d.source == "realstereo":
         repeat = f", repeated per epoch {dict(d.kind_repeat)}" if d.kind_repeat else ""
         return (f"real stereo pairs of {d.root} (configs/splits/realstereo.json), train split{repeat}; at full size, "
-                f"resized to width {cfg.work_width}, crops {d.hw[0]}x{d.hw[1]}, {d.gray_prob:.0%} of images grey; "
+                f"resized to width {cfg.work_width}, crops {d.hw[0]}x{d.hw[1]}, {d.gray_prob:.0%} of images grey{_augmentation(d)}; "
                 f"checkpoint chosen on the val split")
     size = (f"rendered at full size, resized to width {cfg.work_width}, crops {d.hw[0]}x{d.hw[1]}"
             if d.render == "full" else f"{d.hw[0]}x{d.hw[1]}")
@@ -294,7 +329,7 @@ def train(cfg: TrainConfig, resume: bool = False, max_minutes: float | None = No
     maxdisp, multiple = int(net.cfg.maxdisp), int(net.cfg.input_multiple)
     n_train, n_val = real_split_sizes(cfg) if d.source == "realstereo" else (d.n_train, d.n_val)
     train_data = PreparedDataset(Path(d.cache_dir), "train", n_train, maxdisp, multiple, d.exclude_families,
-                                 d.kind_repeat, d.gray_prob)
+                                 d.kind_repeat, d.gray_prob, d.flip_prob, d.jitter)
     val_data = PreparedDataset(Path(d.cache_dir), "val", n_val, maxdisp, multiple)
     crop_hw = tuple(d.hw) if d.render == "full" else None
     task = TASKS[cfg.architecture](cfg, net, _load_upstream(cfg, device))

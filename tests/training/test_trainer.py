@@ -171,6 +171,32 @@ def test_training_on_real_pairs_selects_by_kind(tmp_path, fake_realstereo):
     assert float(data.item(0)["wide_px"]) == pytest.approx(256 / 128)
 
 
+def test_mirror_and_jitter_augment_real_crops_consistently(tmp_path, fake_realstereo):
+    """A mirrored crop mirrors every map and the tele rect with it; the jitter changes the image only."""
+    cfg = _real_cfg(tmp_path, fake_realstereo, steps=1)
+    train(cfg)  # prepares the cache
+    plain = PreparedDataset(Path(cfg.data.cache_dir), "train", 3, maxdisp=64, multiple=16)
+    mirrored = PreparedDataset(Path(cfg.data.cache_dir), "train", 3, maxdisp=64, multiple=16, flip_prob=1.0)
+    jittered = PreparedDataset(Path(cfg.data.cache_dir), "train", 3, maxdisp=64, multiple=16, jitter=0.3)
+    cpu = torch.device("cpu")
+    a = plain.batch([0], cpu, (32, 128), np.random.default_rng(1))
+    b = mirrored.batch([0], cpu, (32, 128), np.random.default_rng(1))  # the same window, then mirrored
+    for key in ("wide", "disparity", "valid", "sgbm", "completion", "tele_mask"):
+        assert torch.equal(b[key], a[key].flip(-1)), key
+    x0, y0, x1, y1 = a["tele_rect"][0].tolist()
+    assert b["tele_rect"][0].tolist() == [128 - x1, y0, 128 - x0, y1]
+    mask = torch.zeros(32, 128, dtype=torch.bool)
+    bx0, by0, bx1, by1 = b["tele_rect"][0].tolist()
+    mask[by0:by1, bx0:bx1] = True
+    assert torch.equal(mask, b["tele_mask"][0])  # the rect still outlines the mask
+    c = jittered.batch([0], cpu, (32, 128), np.random.default_rng(1))
+    assert not torch.allclose(c["wide"], a["wide"]) and float(c["wide"].min()) >= 0 and float(c["wide"].max()) <= 1
+    for key in ("disparity", "sgbm", "completion"):
+        assert torch.equal(c[key], a[key]), key
+    with pytest.raises(ValueError, match="MT-TW-SMNet"):
+        replace(cfg, architecture="mt-tw-smnet", data=replace(cfg.data, flip_prob=0.5))
+
+
 def test_fine_tuning_starts_from_the_stored_weights(tmp_path, fake_realstereo):
     first = _real_cfg(tmp_path / "a", fake_realstereo, steps=2)
     train(first)
