@@ -811,6 +811,22 @@ components:
           - type: 'null'
           title: Error
           description: Why the model was not loaded; null when loaded.
+        backend:
+          type: string
+          enum:
+          - torch
+          - onnxruntime
+          title: Backend
+          description: 'What runs the network in the workers (TW_BACKEND): the PyTorch module, or its ONNX graphs
+            in ONNX Runtime.'
+          default: torch
+        onnx:
+          additionalProperties:
+            type: string
+          type: object
+          title: Onnx
+          description: 'With backend onnxruntime: the ONNX files that serve the model, file name -> sha256 (empty
+            while the workers are still exporting them).'
       type: object
       required:
       - name

@@ -11,6 +11,7 @@
     python -m app synth-preview OUT.png [--hw 192x640] [--seeds 0,1]
     python -m app synth-bench [--hw 192x640] [--n 10]
     python -m app bench-nets [--runs 5]
+    python -m app export onnx [--model NAME] [--out DIR]  ONNX graphs + manifests (docs/onnx.md)
     python -m app tune tune|measure [--n 24]         the classical defaults (docs/tuning.md)
     python -m app tune real --root DIR [--measure]   the classical defaults on the real train split
 """
@@ -55,11 +56,11 @@ def _read_image(path: str):
     return cv2.cvtColor(img, cv2.COLOR_BGR2RGB)
 
 
-def _pipeline(store: Path):
+def _pipeline(store: Path, backend: str = "torch", onnx_cache: Path | None = None):
     from app.inference.pipeline import Pipeline
     from app.inference.registry import ModelRegistry
 
-    return Pipeline(ModelRegistry.load(store))
+    return Pipeline(ModelRegistry.load(store, backend=backend, onnx_cache=onnx_cache))
 
 
 def _run_pipeline(args):
@@ -75,7 +76,7 @@ def _run_pipeline(args):
         rig = resolved.rig
         if args.rig == "auto":  # say where the tele was found, as the service's X-Tele-Rig does
             print("tele rig: " + json.dumps(resolved.to_dict(), separators=(",", ":")))
-        pipeline = _pipeline(args.store)
+        pipeline = _pipeline(args.store, args.backend, args.onnx_cache)
         args.mode = args.mode or pipeline.default_mode()
         stereo = pipeline.default_stereo(args.mode) if args.stereo == "auto" else args.stereo
         result = pipeline.run(PipelineRequest(wide, resolved.tele, rig, args.mode, stereo))
@@ -148,6 +149,10 @@ def cmd_serve(args) -> int:
 
     if args.store:
         os.environ["TW_MODEL_STORE"] = str(args.store)
+    if args.backend:
+        os.environ["TW_BACKEND"] = args.backend
+    if args.onnx_cache:
+        os.environ["TW_ONNX_CACHE"] = str(args.onnx_cache)
     if args.engine == "ray":
         try:
             from app.deploy.ray_serve import serve_forever
@@ -259,9 +264,44 @@ def cmd_real_check(args) -> int:
     from app.inference.registry import ModelRegistry
 
     out = args.out or Path("docs/images") / f"real_check_{args.split}.jpg"
-    keys = write_check(Pipeline(ModelRegistry.load(args.store)), out, args.split)
+    keys = write_check(Pipeline(ModelRegistry.load(args.store, backend=args.backend, onnx_cache=args.onnx_cache)),
+                       out, args.split)
     print(f"wrote {out}: {', '.join(keys)}")
     return 0
+
+
+def cmd_export(args) -> int:
+    import logging
+
+    from app.errors import ModelIntegrityError
+    from app.inference.onnx_files import default_cache
+
+    try:
+        from app.inference.onnx_export import export_store
+    except ModuleNotFoundError as exc:
+        raise SystemExit(f"error: ONNX export needs the optional extra: pip install -c constraints.txt '.[onnx]' "
+                         f"({exc})") from None
+    logging.basicConfig(level=logging.WARNING, format="%(message)s")
+    logging.getLogger("app").setLevel(logging.INFO)  # our progress, not the exporter's optimiser notes
+    try:
+        bundles = export_store(args.store, args.out, args.model, args.onnx_cache or default_cache())
+    except (KeyError, ModelIntegrityError) as exc:
+        raise SystemExit(f"error: {exc}") from None
+    for bundle in bundles:
+        for graph in bundle.graphs.values():
+            worst = max(max(v for k, v in r["max_abs_diff"].items() if k.endswith("disparity"))
+                        for r in graph.manifest["verified"])
+            print(f"{graph.path}  sha256 {graph.sha256[:12]}  {graph.manifest['sizes']['rule']}; "
+                  f"max |ORT - torch| {worst:.2g} px")
+    return 0
+
+
+def _add_backend_args(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--backend", default="torch", choices=["torch", "onnxruntime"],
+                   help="what runs the networks: PyTorch, or their ONNX graphs in ONNX Runtime (the .[onnx] "
+                        "extra; exported once per weights sha256, docs/onnx.md)")
+    p.add_argument("--onnx-cache", type=Path, default=None,
+                   help="where ONNX graphs are exported to (default ~/.cache/tele-wide-depth/onnx)")
 
 
 def _add_pair_args(p: argparse.ArgumentParser) -> None:
@@ -280,6 +320,7 @@ def _add_pair_args(p: argparse.ArgumentParser) -> None:
     p.add_argument("--tele-x0", type=float, default=None,
                    help="with --rig auto: the tele FOV's left edge at infinity, wide px (a calibration)")
     p.add_argument("--store", type=Path, default=DEFAULT_STORE, help="model store folder")
+    _add_backend_args(p)
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -314,6 +355,9 @@ def build_parser() -> argparse.ArgumentParser:
                    help="--engine ray: the Serve config (default docker/ray/serve.yaml)")
     p.add_argument("--store", type=Path, default=None)
     p.add_argument("--log-level", default="info")
+    p.add_argument("--backend", default=None, choices=["torch", "onnxruntime"],
+                   help="sets TW_BACKEND: what runs the networks in the workers (default torch)")
+    p.add_argument("--onnx-cache", type=Path, default=None, help="sets TW_ONNX_CACHE")
     p.set_defaults(func=cmd_serve)
 
     p = sub.add_parser("synth", help="cache synthetic tele-wide samples to disk")
@@ -361,12 +405,14 @@ def build_parser() -> argparse.ArgumentParser:
                    help="also write the tables, one per dataset as the paper lays them out, as markdown here")
     p.add_argument("--write-cards", action="store_true",
                    help="record the measured rows in the model cards of model_store/ (manifest metrics)")
+    _add_backend_args(p)
     p.set_defaults(func=cmd_evaluate)
 
     p = sub.add_parser("real-check", help="disparity pictures of every mode on real photographs (no ground truth)")
     p.add_argument("--split", default="dev", choices=["dev", "held-out"])
     p.add_argument("--out", type=Path, default=None, help="default docs/images/real_check_<split>.jpg")
     p.add_argument("--store", type=Path, default=DEFAULT_STORE)
+    _add_backend_args(p)
     p.set_defaults(func=cmd_real_check)
 
     p = sub.add_parser("openapi", help="write openapi.yaml from the app, or check it")
@@ -399,6 +445,18 @@ def build_parser() -> argparse.ArgumentParser:
     p = sub.add_parser("demo-examples", help="write the demo page's example pairs (app/static/examples)")
     p.add_argument("--out", type=Path, default=None)
     p.set_defaults(func=cmd_demo_examples)
+
+    p = sub.add_parser("export", help="write every shipped network as ONNX, with a JSON manifest beside each "
+                                      "file (docs/onnx.md)")
+    p.add_argument("what", choices=["onnx"])
+    p.add_argument("--model", action="append", default=None,
+                   help="only this model of the store (repeatable); default every model")
+    p.add_argument("--out", type=Path, default=None,
+                   help="write OUT/<name>/<version>/onnx/ (OUT = the model store ships them with the model); "
+                        "default: the cache the onnxruntime backend reads")
+    p.add_argument("--store", type=Path, default=DEFAULT_STORE)
+    p.add_argument("--onnx-cache", type=Path, default=None, help="the cache, when --out is not given")
+    p.set_defaults(func=cmd_export)
 
     p = sub.add_parser("bench-nets", help="CPU timings, training throughput and sizes of the networks")
     p.add_argument("--runs", type=int, default=5)

@@ -78,7 +78,9 @@ async def lifespan(app: FastAPI):
     # The runner first: its workers boot (imports, model load, warm-up) while this process loads the
     # registry it validates requests with, instead of after it.
     async with app.state.runner(settings) as runner:
-        registry = await asyncio.to_thread(ModelRegistry.load, store)
+        # verified like the workers' but not built: this process runs no network
+        registry = await asyncio.to_thread(ModelRegistry.load, store, build=False, backend=settings.backend,
+                                           onnx_cache=settings.onnx_cache)
         cards = registry.cards()
         log.info("model store %s: %d loaded, %d refused", store, sum(c.loaded for c in cards),
                  sum(not c.loaded for c in cards), extra={"models": [c.tag for c in cards if c.loaded]})

@@ -18,6 +18,7 @@ from pydantic_settings import BaseSettings, SettingsConfigDict
 
 from app.inference.cpu_budget import available_cpus, threads_per_worker
 from app.inference.modes import DEFAULT_MODE, FUSION_MODES
+from app.inference.onnx_files import default_cache
 
 log = logging.getLogger(__name__)
 
@@ -63,6 +64,14 @@ class Settings(BaseSettings):
                                     description="On SIGTERM/SIGINT, how long the jobs already accepted may take to "
                                                 "finish before the workers are killed.")
     log_level: Literal["DEBUG", "INFO", "WARNING", "ERROR"] = "INFO"
+    # torch by default: on the 2-core benchmark host ONNX Runtime was slower on every row of
+    # benchmarks/engine_bench.py (docs/onnx.md); both backends pass the parity test.
+    backend: Literal["torch", "onnxruntime"] = Field(
+        "torch", description="What runs the networks in the workers: torch (the PyTorch modules) or onnxruntime "
+                             "(their ONNX graphs, exported once per weights sha256; needs the .[onnx] extra).")
+    onnx_cache: Path = Field(default_factory=default_cache,
+                             description="Where the onnxruntime backend exports graphs that the model store does not "
+                                         "ship (one folder per weights sha256).")
 
     @field_validator("default_mode")
     @classmethod
@@ -76,6 +85,18 @@ class Settings(BaseSettings):
     def _finite(cls, v: float) -> float:
         if not math.isfinite(v):
             raise ValueError("must be a finite number of seconds")
+        return v
+
+    @field_validator("backend")
+    @classmethod
+    def _backend_installed(cls, v: str) -> str:
+        if v == "onnxruntime":
+            import importlib.util
+
+            missing = [m for m in ("onnxruntime", "onnx", "onnxscript") if importlib.util.find_spec(m) is None]
+            if missing:
+                raise ValueError(f"backend onnxruntime needs {', '.join(missing)}: pip install -c constraints.txt "
+                                 "'.[onnx]'")
         return v
 
     @field_validator("start_method")

@@ -3,9 +3,11 @@
     python benchmarks/startup_bench.py --host local            # idle machine
     python benchmarks/startup_bench.py --host local --busy     # one core kept busy by another process
     python benchmarks/startup_bench.py --host ray --busy
+    ray start --head --num-cpus 2 && python benchmarks/startup_bench.py --host ray --ray-address auto --port 8765; ray stop
 
 For each of ``--repeat`` runs it starts ``python -m app serve`` (``--engine ray`` with a local Ray
-instance of its own) on a loopback port, polls /readyz every 100 ms and records when it first answers
+instance of its own, or on the running cluster of ``--ray-address``: what a new deployment, or a
+replica scaled up, costs where the cluster is up already, as on KubeRay) on a loopback port, polls /readyz every 100 ms and records when it first answers
 200, counted from the moment the process was started. It then sends ``--requests`` requests in turn
 (mode full, stereo classical, a textured 1242x375 pair, format npy) and reports the first one after
 ready against the tenth, sends SIGTERM to the server's process group and times the exit.
@@ -75,13 +77,14 @@ def tree_cpu_s(root: int) -> float:
 
 
 def one_run(args, body: dict) -> dict:
-    port = free_port()
+    # Serve binds its proxy once per cluster: on a running cluster every run must use the same port
+    port = args.port or free_port()
     log = Path(tempfile.mkdtemp(prefix="tw-startup-")) / "server.log"
     env = {**os.environ, "TW_MODEL_STORE": str(args.store), "TW_LOG_LEVEL": "INFO"}
     cmd = [sys.executable, "-m", "app", "serve", "--host", "127.0.0.1", "--port", str(port)]
     if args.host == "ray":
         cmd[4:4] = ["--engine", "ray"]
-        env["RAY_ADDRESS"] = "local"
+        env["RAY_ADDRESS"] = args.ray_address
     base = f"http://127.0.0.1:{port}"
     t0 = time.monotonic()
     proc = subprocess.Popen(cmd, cwd=REPO, env=env, start_new_session=True, stdout=subprocess.DEVNULL,
@@ -131,6 +134,9 @@ def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--host", choices=["local", "ray"], default="local")
     ap.add_argument("--busy", action="store_true", help="keep one core busy with another process meanwhile")
+    ap.add_argument("--ray-address", default="local",
+                    help="with --host ray: 'local' starts a Ray instance per run; 'auto' or an address uses that cluster")
+    ap.add_argument("--port", type=int, default=0, help="0: a free port per run (give one with --ray-address)")
     ap.add_argument("--store", type=Path, default=REPO / "model_store")
     ap.add_argument("--requests", type=int, default=10)
     ap.add_argument("--repeat", type=int, default=3)

@@ -140,3 +140,22 @@ def fake_realstereo(tmp_path_factory) -> Path:
     return root
 
 
+
+
+@pytest.fixture(scope="session")
+def shipped_onnx(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    """The shipped model store's networks exported to ONNX (``python -m app export onnx``) into a cache folder
+    of this test session: real files, exported and checked against PyTorch once, shared by the ONNX tests.
+    Skipped without the ``.[onnx]`` extra, except in CI (CI=true), which installs it and must run them."""
+    import os
+
+    if not os.environ.get("CI"):
+        for module in ("onnx", "onnxruntime", "onnxscript"):
+            pytest.importorskip(module, reason="the ONNX tests need the .[onnx] extra")
+    from app.cli import DEFAULT_STORE, main
+
+    if os.environ.get("TW_TEST_ONNX_CACHE"):  # a developer's warm cache, to iterate on the tests; CI exports anew
+        return Path(os.environ["TW_TEST_ONNX_CACHE"])
+    cache = tmp_path_factory.mktemp("onnx_cache")
+    assert main(["export", "onnx", "--store", str(DEFAULT_STORE), "--onnx-cache", str(cache)]) == 0
+    return cache

@@ -4,7 +4,7 @@ described in the route's ``responses`` instead."""
 from __future__ import annotations
 
 from enum import Enum
-from typing import Any
+from typing import Any, Literal
 
 from pydantic import BaseModel, ConfigDict, Field
 
@@ -95,6 +95,12 @@ class ModelOut(BaseModel):
     loaded: bool
     metrics: dict[str, Any]
     error: str | None = Field(None, description="Why the model was not loaded; null when loaded.")
+    backend: Literal["torch", "onnxruntime"] = Field(
+        "torch", description="What runs the network in the workers (TW_BACKEND): the PyTorch module, or its ONNX "
+                             "graphs in ONNX Runtime.")
+    onnx: dict[str, str] = Field(
+        default_factory=dict, description="With backend onnxruntime: the ONNX files that serve the model, file name "
+                                          "-> sha256 (empty while the workers are still exporting them).")
 
 
 class ModelsOut(BaseModel):

@@ -120,7 +120,7 @@ class ReplicaOutcome:
 class TeleWideModel:
     """One replica: the pipeline built once by :func:`jobs.setup`, one :func:`jobs.execute` per job.
     ``settings``: :class:`~app.settings.Settings` fields (TW_* environment variables apply too); this
-    replica reads model_store, threads_per_worker, warmup and log_level."""
+    replica reads model_store, threads_per_worker, warmup, log_level, backend and onnx_cache."""
 
     def __init__(self, settings: dict[str, Any] | None = None) -> None:
         cfg = Settings(**(settings or {}))
@@ -128,7 +128,8 @@ class TeleWideModel:
         threads = _replica_threads(cfg)
         t0 = time.perf_counter()
         limit_threads(threads)  # as a pool worker's; Ray's own runtime_env may set the environment earlier
-        self._pipeline = jobs.setup(cfg.model_store.resolve(), cfg.warmup)
+        self._pipeline = jobs.setup(cfg.model_store.resolve(), cfg.warmup, backend=cfg.backend,
+                                    onnx_cache=cfg.onnx_cache)
         log.info("model replica ready", extra={"setup_ms": round((time.perf_counter() - t0) * 1000, 1),
                                                "threads": threads})
 
@@ -543,7 +544,9 @@ def serve_forever(host: str, port: int, config_path: str | Path | None = None,
         else:
             for name in apps:
                 with suppress(Exception):
-                    serve.delete(name)
+                    # The cluster stops the replicas on its own time: waiting for that here took 3.7 s of
+                    # an idle stop (startup_bench.py --ray-address auto), and nothing is left to drain.
+                    serve.delete(name, _blocking=False)
             with suppress(Exception):
                 ray.shutdown()
         logging.shutdown()

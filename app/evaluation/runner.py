@@ -78,10 +78,12 @@ def methods(pipeline: Pipeline, modes: list[str], stereos: list[StereoSource]) -
 
 
 def evaluate(datasets: list[str], modes: list[str], stereos: list[StereoSource], store: Path, n: int,
-             hw: tuple[int, int] | None, split: str = "val", per_scene: bool = False) -> list[dict]:
+             hw: tuple[int, int] | None, split: str = "val", per_scene: bool = False, backend: str = "torch",
+             onnx_cache: Path | None = None) -> list[dict]:
     """Rows of D1/EPE per dataset (real data: per split and kind) and method; with ``per_scene`` also one
-    row per real scene, labelled ``dataset:scene``, for targets that must hold on every scene."""
-    pipeline = Pipeline(ModelRegistry.load(store))
+    row per real scene, labelled ``dataset:scene``, for targets that must hold on every scene. ``backend``
+    runs the networks in torch or onnxruntime (app.inference.engines)."""
+    pipeline = Pipeline(ModelRegistry.load(store, backend=backend, onnx_cache=onnx_cache))
     fns = methods(pipeline, modes, stereos)
     accs: dict[str, dict[str, MetricAccumulator]] = {}   # dataset label -> method -> metrics
     times: dict[str, dict[str, float]] = {}
@@ -198,7 +200,7 @@ def evaluate_cli(args) -> int:
         raise SystemExit(f"error: unknown mode(s) {unknown}; choose from {', '.join(FUSION_MODES)}")
     stereos = [StereoSource(s.strip()) for s in args.stereo.split(",")]
     rows = evaluate(args.dataset or ["synth-test", "motorcycle"], modes, stereos, args.store, args.n, args.hw,
-                    args.split, args.per_scene)
+                    args.split, args.per_scene, getattr(args, "backend", "torch"), getattr(args, "onnx_cache", None))
     import shlex
 
     command = "python -m app " + " ".join(shlex.quote(a) for a in args.argv)

@@ -3,11 +3,22 @@ rectifying warps, ``tele_mapping``; its estimate from the two images, ``rig_esti
 input conventions, disparity/depth conversion and exact pad/unpad. Everything here is numpy, OpenCV or
 torch arithmetic, no I/O."""
 
+from typing import Any
+
 from app.geometry.rig import TeleWideRig, RigError
 from app.geometry.depth import disparity_to_depth_m, depth_m_to_disparity
-from app.geometry.padding import InputPadder
 
 __all__ = ["TeleWideRig", "RigError", "disparity_to_depth_m", "depth_m_to_disparity", "InputPadder"]
 from app.geometry.conventions import tele_disparity_to_wide, tele_to_wide_frame, wide_crop_to_tele
 
 __all__ += ["tele_disparity_to_wide", "tele_to_wide_frame", "wide_crop_to_tele"]
+
+
+def __getattr__(name: str) -> Any:
+    # InputPadder pads torch tensors. Imported on first use, so that the web process, which needs the rig
+    # but runs no network, does not import torch (seconds of start-up, and its memory) for it.
+    if name == "InputPadder":
+        from app.geometry.padding import InputPadder
+
+        return InputPadder
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")

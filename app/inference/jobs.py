@@ -98,16 +98,18 @@ class JobResult:
     rig: dict[str, Any] | None = None  # the rig the answer was computed with (ResolvedRig.to_dict)
 
 
-def setup(store: str | Path, warmup: bool = True) -> Pipeline:
+def setup(store: str | Path, warmup: bool = True, backend: str = "torch",
+          onnx_cache: str | Path | None = None) -> Pipeline:
     """Once per worker: load and verify the model store (sha256 of every weights file), build the
     pipeline and, with ``warmup``, run each stage once and check the answer (:meth:`Pipeline.warmup`).
-    Logs where the seconds went."""
+    ``backend`` "onnxruntime" runs the networks' ONNX graphs (exported into ``onnx_cache`` once per weights
+    sha256 when the store ships none). Logs where the seconds went."""
     t0 = time.perf_counter()
     from app.inference.pipeline import Pipeline
     from app.inference.registry import ModelRegistry
 
     t_import = time.perf_counter()
-    pipeline = Pipeline(ModelRegistry.load(store))
+    pipeline = Pipeline(ModelRegistry.load(store, backend=backend, onnx_cache=onnx_cache))
     t_load = time.perf_counter()
     phases: dict[str, Any] = {"import_ms": (t_import - t0) * 1000, "load_ms": (t_load - t_import) * 1000}
     if warmup:
@@ -115,8 +117,9 @@ def setup(store: str | Path, warmup: bool = True) -> Pipeline:
         t_codecs = time.perf_counter()
         _warm_codecs()
         phases["codecs_ms"] = (time.perf_counter() - t_codecs) * 1000
-    log.info("pipeline set up", extra={k: ({n: round(ms, 1) for n, ms in v.items()} if isinstance(v, dict)
-                                          else round(v, 1)) for k, v in phases.items()})
+    log.info("pipeline set up", extra={"backend": backend, **{
+        k: ({n: round(ms, 1) for n, ms in v.items()} if isinstance(v, dict) else round(v, 1))
+        for k, v in phases.items()}})
     return pipeline
 
 

@@ -17,13 +17,18 @@ import hashlib
 import json
 from dataclasses import asdict, dataclass, field, replace
 from pathlib import Path
-from typing import Any
-
-import torch
-from safetensors.torch import load_file, save_file
+from typing import TYPE_CHECKING, Any
 
 from app.errors import ModelIntegrityError
-from app.nets.registry import NETWORKS, build_network
+from app.inference.modes import MT_TW_SMNET, RGBD_SIDENET, SHG_FUSION
+
+if TYPE_CHECKING:
+    import torch
+
+# The architectures a manifest may name: the keys of app.nets.registry.NETWORKS (a test keeps the two equal).
+# Named here rather than imported from there because that module builds networks and so imports torch, which
+# the web process, which reads and verifies the store but runs no network, never needs.
+ARCHITECTURES = (MT_TW_SMNET, RGBD_SIDENET, SHG_FUSION)
 
 WEIGHTS_FILE = "model.safetensors"
 MANIFEST_FILE = "manifest.json"
@@ -53,7 +58,7 @@ class Preprocessing:
 class Manifest:
     name: str
     version: str
-    architecture: str                  # a key of app.nets.registry.NETWORKS
+    architecture: str                  # one of ARCHITECTURES, a key of app.nets.registry.NETWORKS
     profile: str                       # "lite", "paper", "tiny", or "custom"
     config: dict[str, Any]             # the network Config.to_dict()
     preprocessing: Preprocessing
@@ -91,14 +96,13 @@ def read_manifest(version_dir: Path) -> Manifest:
     except (OSError, json.JSONDecodeError) as exc:
         raise ModelIntegrityError(f"cannot read {path}: {exc}") from exc
     m = Manifest.from_dict(raw)
-    if m.architecture not in NETWORKS:
-        raise ModelIntegrityError(f"{path}: unknown architecture {m.architecture!r}; known: {sorted(NETWORKS)}")
+    if m.architecture not in ARCHITECTURES:
+        raise ModelIntegrityError(f"{path}: unknown architecture {m.architecture!r}; known: {sorted(ARCHITECTURES)}")
     return m
 
 
-def load_network(version_dir: Path, manifest: Manifest | None = None) -> tuple[torch.nn.Module, Manifest]:
-    """Build the network from its manifest, verify the weights' sha256 and load them (eval mode)."""
-    manifest = manifest or read_manifest(version_dir)
+def verify_weights(version_dir: Path, manifest: Manifest) -> Path:
+    """The weights file of a version, after checking that it exists and has the manifest's sha256."""
     weights = version_dir / WEIGHTS_FILE
     if not weights.is_file():
         raise ModelIntegrityError(f"{weights} is missing")
@@ -107,6 +111,17 @@ def load_network(version_dir: Path, manifest: Manifest | None = None) -> tuple[t
         raise ModelIntegrityError(
             f"{weights}: sha256 {actual} does not match the manifest's {manifest.sha256}; the file is "
             "corrupt or was replaced, so it is refused")
+    return weights
+
+
+def load_network(version_dir: Path, manifest: Manifest | None = None) -> tuple[torch.nn.Module, Manifest]:
+    """Build the network from its manifest, verify the weights' sha256 and load them (eval mode)."""
+    from safetensors.torch import load_file
+
+    from app.nets.registry import build_network
+
+    manifest = manifest or read_manifest(version_dir)
+    weights = verify_weights(version_dir, manifest)
     net = build_network(manifest.architecture, manifest.config)
     state = load_file(str(weights))
     missing, unexpected = net.load_state_dict(state, strict=False)
@@ -121,6 +136,8 @@ def save_model(store: Path, name: str, version: str, net: torch.nn.Module, archi
                metrics: dict[str, Any] | None = None, notes: str = "", licence: str = "Apache-2.0") -> Path:
     """Write a model version into the store (weights, manifest with sha256, model card). ``licence`` is the
     weights' licence, which the training data's terms decide (KITTI's non-commercial terms carry over)."""
+    from safetensors.torch import save_file
+
     vdir = Path(store) / name / version
     vdir.mkdir(parents=True, exist_ok=True)
     state = {k: v.detach().contiguous().cpu() for k, v in net.state_dict().items()}

@@ -42,9 +42,16 @@ class Predictor:
     """One loaded network with its manifest's preprocessing."""
 
     def __init__(self, net: torch.nn.Module, manifest: Manifest) -> None:
-        self.net = net.eval()
+        """``net``: the network module, or an ONNX Runtime engine of :mod:`app.inference.engines` with the
+        same call signature and outputs (the backend seam)."""
+        self.net = net.eval() if isinstance(net, torch.nn.Module) else net
         self.manifest = manifest
         self.pre = manifest.preprocessing
+
+    @property
+    def backend(self) -> str:
+        """"torch" or "onnxruntime": what runs the network."""
+        return getattr(self.net, "backend", "torch")
 
     @property
     def tag(self) -> str:

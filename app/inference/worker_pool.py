@@ -32,6 +32,7 @@ Deadlines use ``time.monotonic()``, which Linux shares across the processes of o
 from __future__ import annotations
 
 import asyncio
+import functools
 import itertools
 import logging
 import math
@@ -75,7 +76,8 @@ class WorkerError(RuntimeError):
 class WorkerSpec:
     """What each worker does: ``setup(store, warmup)`` once, then ``execute(state, job)`` per job.
 
-    ``setup`` and ``execute`` must be importable module-level functions (they are pickled by name).
+    ``setup`` and ``execute`` must be importable module-level functions (they are pickled by name), or a
+    ``functools.partial`` of one (the service's binds the backend: :meth:`WorkerPool.for_settings`).
     """
 
     store: str
@@ -163,8 +165,9 @@ class WorkerPool:
     def for_settings(cls, settings: Settings, execute: Callable[[Any, Any], Any] | None = None) -> WorkerPool:
         """The service's pool: ``settings.workers`` workers of ``settings.worker_threads`` threads each,
         running ``execute`` (:func:`app.inference.jobs.execute` by default) on the settings' model store."""
+        setup = functools.partial(jobs.setup, backend=settings.backend, onnx_cache=str(settings.onnx_cache))
         spec = WorkerSpec(str(settings.model_store.resolve()), settings.worker_threads, settings.warmup,
-                          settings.log_level, execute=execute or jobs.execute)
+                          settings.log_level, setup=setup, execute=execute or jobs.execute)
         return cls(spec, settings.workers, settings.queue_size, settings.start_method)
 
     def __init__(self, spec: WorkerSpec, workers: int = 1, queue_size: int = 8,

@@ -18,7 +18,6 @@ neither the wheel nor this file's loader -- training with ``init: imagenet`` doe
 
 from __future__ import annotations
 
-import math
 import re
 from collections.abc import Mapping
 from dataclasses import dataclass
@@ -63,7 +62,9 @@ class TFSamePadConv(nn.Conv2d):
     def forward(self, x: Tensor) -> Tensor:
         pads = []
         for size, k, s in zip(reversed(x.shape[-2:]), reversed(self.kernel_size), reversed(self.stride)):
-            total = max((math.ceil(size / s) - 1) * s + k - size, 0)
+            # ceil(size / s) in integers: the same number, and cheap for torch.export's symbolic sizes (a
+            # float ceil of a symbolic size made the ONNX export of RGBD-SHG-SIDENet run for > 10 minutes)
+            total = max(((size + s - 1) // s - 1) * s + k - size, 0)
             pads += [total // 2, total - total // 2]
         return F.conv2d(F.pad(x, pads), self.weight, self.bias, self.stride, 0, self.dilation, self.groups)
 

@@ -143,16 +143,17 @@ class InferenceService:
     """One per app: the registry (for model cards and availability), the job runner, the default mode."""
 
     def __init__(self, settings: Settings, registry: ModelRegistry, runner: JobRunner) -> None:
-        from app.inference.pipeline import Pipeline
+        from app.inference.availability import ModeAvailability
 
         self.settings = settings
         self.registry = registry
         self.runner = runner
         self._draining = False
-        # Used only to answer availability questions here; the workers hold their own pipelines.
-        self._pipeline = Pipeline(registry, preferred_stereo=settings.default_stereo)
+        # The questions the workers' pipelines answer the same way (a Pipeline is a ModeAvailability), here
+        # without the pipeline itself: this process runs no stage of it.
+        self._modes = ModeAvailability(registry, preferred_stereo=settings.default_stereo)
         # full when its models loaded, else prop: a store without weights still answers mode-less requests
-        self._default_mode = self._pipeline.default_mode(settings.default_mode)
+        self._default_mode = self._modes.default_mode(settings.default_mode)
         if self._default_mode != settings.default_mode:
             log.warning("default mode %r cannot run with the loaded models; using %r", settings.default_mode,
                         self._default_mode)
@@ -169,8 +170,8 @@ class InferenceService:
         if mode not in FUSION_MODES:
             raise InvalidInput(f"unknown mode {mode!r}; choose one of {', '.join(FUSION_MODES)}")
         if stereo is None:
-            stereo = self._pipeline.default_stereo(mode).value
-        self._pipeline.check(mode, stereo)
+            stereo = self._modes.default_stereo(mode).value
+        self._modes.check(mode, stereo)
         return mode, StereoSource(stereo).value
 
     def fusion_modes(self) -> list[ModeInfo]:
@@ -178,10 +179,10 @@ class InferenceService:
         for name, fm in FUSION_MODES.items():
             per = {}
             for s in StereoSource:
-                ok, reason = self._pipeline.availability(name, s)
+                ok, reason = self._modes.availability(name, s)
                 per[s.value] = StereoAvailability(ok, reason, fm.models(s))
             available = any(a.available for a in per.values())
-            default_stereo = self._pipeline.default_stereo(name).value
+            default_stereo = self._modes.default_stereo(name).value
             reason = None if available else "; ".join(f"stereo={k}: {v.reason}" for k, v in per.items())
             out.append(ModeInfo(name, fm.description, fm.paper_row, per[default_stereo].models, available,
                                 reason, per))
@@ -191,7 +192,7 @@ class InferenceService:
         """Later requests without a mode get ``mode``; 409 when no stereo source can run it."""
         if mode not in FUSION_MODES:
             raise InvalidInput(f"unknown mode {mode!r}; choose one of {', '.join(FUSION_MODES)}")
-        reasons = [self._pipeline.availability(mode, s) for s in StereoSource]
+        reasons = [self._modes.availability(mode, s) for s in StereoSource]
         if not any(ok for ok, _ in reasons):
             raise ModelUnavailable(f"mode {mode!r} cannot be the default: "
                                    + "; ".join(r for _, r in reasons if r))

@@ -205,3 +205,19 @@ def test_workers_exit_when_the_server_is_killed(empty_store):
         srv.proc.kill()  # SIGKILL to the server alone: nothing of ours runs in it any more
         srv.wait_exit(10)
         assert not wait_gone(workers, 3.0), "workers outlived a killed server"
+
+
+def _maps_torch(pid: int) -> bool:
+    """Whether process ``pid`` has libtorch mapped (it imported torch)."""
+    return "libtorch_cpu" in Path(f"/proc/{pid}/maps").read_text()
+
+
+def test_only_the_workers_import_torch(tiny_store):
+    """The web process verifies the store (its models are listed as loaded) without building a network:
+    torch, seconds of start-up on a shared core and a few hundred MiB, lives in the workers only."""
+    with running_server(tiny_store) as srv:
+        cards = httpx.get(srv.base + "/v1/models", timeout=10).json()
+        assert len(cards["models"]) == 3 and all(c["loaded"] for c in cards["models"])
+        (worker,) = srv.worker_pids()
+        assert _maps_torch(worker)
+        assert not _maps_torch(srv.proc.pid)

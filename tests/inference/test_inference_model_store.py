@@ -30,10 +30,27 @@ def test_a_corrupt_weights_file_is_refused(tiny_store, tmp_path):
     (vdir / "model.safetensors").write_bytes(bytes(data))
     with pytest.raises(ModelIntegrityError, match="sha256"):
         load_network(vdir)
-    reg = ModelRegistry.load(store)
-    card = next(c for c in reg.cards() if c.name == "shg-fusion")
-    assert not card.loaded and "sha256" in card.error
-    assert not reg.has("shg-fusion") and reg.has("mt-tw-smnet")
+    for build in (True, False):  # a worker's registry and the web process's catalogue refuse it alike
+        reg = ModelRegistry.load(store, build=build)
+        card = next(c for c in reg.cards() if c.name == "shg-fusion")
+        assert not card.loaded and "sha256" in card.error
+        assert not reg.has("shg-fusion") and reg.has("mt-tw-smnet")
+
+
+def test_a_catalogue_verifies_every_model_and_builds_none(tiny_store):
+    built, catalogue = ModelRegistry.load(tiny_store), ModelRegistry.load(tiny_store, build=False)
+    assert catalogue.cards() == built.cards()
+    for card in catalogue.cards():
+        assert catalogue.has(card.name) and catalogue.tag(card.name) == built.get(card.name).tag
+        with pytest.raises(KeyError, match="not built in this process"):
+            catalogue.get(card.name)
+
+
+def test_the_store_knows_every_network_by_name():
+    from app.inference.model_store import ARCHITECTURES
+    from app.nets.registry import NETWORKS
+
+    assert sorted(ARCHITECTURES) == sorted(NETWORKS)
 
 
 def test_a_manifest_with_an_unknown_architecture_is_refused(tiny_store, tmp_path):

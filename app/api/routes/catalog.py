@@ -36,4 +36,5 @@ async def put_default_mode(body: DefaultModeIn, service: ServiceDep) -> DefaultM
 async def get_models(service: ServiceDep) -> ModelsOut:
     return ModelsOut(models=[ModelOut(name=c.name, version=c.version, architecture=c.architecture,
                                       profile=c.profile, sha256=c.sha256, loaded=c.loaded, metrics=c.metrics,
-                                      error=c.error) for c in service.models()])
+                                      error=c.error, backend=c.backend, onnx=c.onnx)
+                                  for c in service.models()])
