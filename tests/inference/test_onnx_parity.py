@@ -1,7 +1,9 @@
 """ONNX export of every shipped network, and ONNX Runtime as the pipeline's backend (issue 15).
 
-The shipped store is exported once per session (``shipped_onnx``, via ``python -m app export onnx``); the
-tests then compare ONNX Runtime with PyTorch on real inputs: the Motorcycle pair through the pipeline's own
+The shipped store is exported once per session (``shipped_onnx``, via ``python -m app export onnx``, which
+itself refuses a graph that misses PyTorch by 0.01 px); the tests then compare the graphs the backend
+serves (the ones shipped in model_store/<name>/<version>/onnx/, which it prefers over the cache) with
+PyTorch on real inputs: the Motorcycle pair through the pipeline's own
 preprocessing, and a second size (a synthetic street at 1242x375, KITTI's size, whose working grid is
 the smallest MT-TW-SMNet's graph accepts).
 """
@@ -20,7 +22,7 @@ from app.evaluation.metrics import evaluate_map
 from app.inference.engines import OnnxMTTWSMNet
 from app.inference.modes import MT_TW_SMNET, RGBD_SIDENET, SHG_FUSION
 from app.inference.onnx_export import TOLERANCE_PX, check_inputs, size_limits
-from app.inference.onnx_files import FORMAT, OPSET, find_bundle, read_bundle, sha256_file
+from app.inference.onnx_files import FORMAT, OPSET, find_bundle, read_bundle, sha256_file, shipped_dir
 from app.inference.pipeline import Pipeline, PipelineRequest
 from app.inference.registry import ModelRegistry, latest_versions
 from app.training.datasets import motorcycle_sample
@@ -125,14 +127,17 @@ def test_full_pipeline_outputs_and_d1_are_unchanged(compared):
             assert abs(d1_got[key] - d1_ref[key]) < 0.005, f"{mode}/{stereo} {key}: {d1_got[key]} vs {d1_ref[key]}"
 
 
-def test_the_manifests_tell_a_device_team_everything(shipped_onnx):
+@pytest.mark.parametrize("where", ["shipped", "exported now"])
+def test_the_manifests_tell_a_device_team_everything(shipped_onnx, where):
+    """The files in model_store/<name>/<version>/onnx/, and those this session's export wrote."""
     import onnx
 
     for name, vdir in latest_versions(STORE).items():
         store_manifest = json.loads((vdir / "manifest.json").read_text())
-        bundle = find_bundle(vdir, name, store_manifest["architecture"], store_manifest["config"],
-                             store_manifest["sha256"], shipped_onnx)
-        assert bundle is not None and bundle.folder == shipped_onnx / store_manifest["sha256"]
+        folder = shipped_dir(vdir) if where == "shipped" else shipped_onnx / store_manifest["sha256"]
+        bundle = read_bundle(folder, name, store_manifest["architecture"], store_manifest["config"],
+                             store_manifest["sha256"])
+        assert bundle is not None, folder
         for role, graph in bundle.graphs.items():
             m = graph.manifest
             assert m["format"] == FORMAT and m["opset"] == OPSET and m["graph"] == role
@@ -185,7 +190,7 @@ def test_the_cache_refuses_an_altered_file_and_prefers_shipped_files(shipped_onn
     assert read_bundle(shipped_onnx / m["sha256"], SHG_FUSION, m["architecture"], m["config"], "0" * 64) is None
 
     store = tmp_path / "store"
-    shutil.copytree(vdir, store / SHG_FUSION / vdir.name)
+    shutil.copytree(vdir, store / SHG_FUSION / vdir.name, ignore=shutil.ignore_patterns("onnx"))
     shutil.copytree(shipped_onnx / m["sha256"], store / SHG_FUSION / vdir.name / "onnx")
     found = find_bundle(store / SHG_FUSION / vdir.name, *args, cache_root=tmp_path / "empty-cache")
     assert found is not None and found.folder == store / SHG_FUSION / vdir.name / "onnx"
@@ -199,9 +204,15 @@ def test_the_registry_and_a_catalogue_report_the_backend_and_the_files(shipped_o
         assert card.onnx == bundle.checksums() and all(len(v) == 64 for v in card.onnx.values())
     assert {c.backend for c in ModelRegistry.load(STORE, build=False).cards()} == {"torch"}
 
-    # a catalogue never exports: before the files exist it says so, and reports them once they do
-    cold = tmp_path / "cold"
-    catalogue = ModelRegistry.load(STORE, build=False, backend="onnxruntime", onnx_cache=cold)
+    # a catalogue never exports: before the files exist (a store that ships none, an empty cache) it says
+    # so, and reports them once the workers have written them
+    bare, cold = tmp_path / "store", tmp_path / "cold"
+    shutil.copytree(STORE, bare, ignore=shutil.ignore_patterns("onnx"))
+    catalogue = ModelRegistry.load(bare, build=False, backend="onnxruntime", onnx_cache=cold)
     assert all(c.backend == "onnxruntime" and c.onnx == {} for c in catalogue.cards())
     shutil.copytree(shipped_onnx, cold)
-    assert {c.name: c.onnx for c in catalogue.cards()} == {c.name: c.onnx for c in served.cards()}
+    written = {}
+    for name, vdir in latest_versions(bare).items():
+        m = json.loads((vdir / "manifest.json").read_text())
+        written[name] = find_bundle(vdir, name, m["architecture"], m["config"], m["sha256"], cold).checksums()
+    assert {c.name: c.onnx for c in catalogue.cards()} == written

@@ -29,6 +29,22 @@ def test_every_shipped_model_loads_and_the_default_mode_answers_densely():
     assert out.shape == s.disparity.shape and np.isfinite(out).mean() > 0.99
 
 
+def test_every_shipped_model_ships_its_onnx_graphs_for_these_weights():
+    """model_store/<name>/<version>/onnx/ holds a complete set of graphs whose manifests name the weights'
+    sha256 and whose files have the sha256 they record: what a device team takes, and what the onnxruntime
+    backend serves without exporting. A retrained model without a fresh export fails here."""
+    from app.inference.model_store import read_manifest
+    from app.inference.onnx_files import read_bundle, shipped_dir
+    from app.inference.registry import latest_versions
+
+    for name, vdir in latest_versions(STORE).items():
+        m = read_manifest(vdir)
+        bundle = read_bundle(shipped_dir(vdir), m.name, m.architecture, m.config, m.sha256)
+        assert bundle is not None, f"{name} {m.version}: run python -m app export onnx --out model_store"
+        for graph in bundle.graphs.values():
+            assert graph.manifest["verified"] and graph.manifest["opset"] == 18
+
+
 @pytest.mark.slow
 @pytest.mark.skipif(not (REAL_ROOT / "scenes.tsv").exists(), reason="../shared/realstereo is absent")
 def test_on_real_validation_data_the_default_beats_prop_and_row_fill():
