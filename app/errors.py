@@ -3,18 +3,7 @@ each class to one status code and a problem+json body."""
 
 from __future__ import annotations
 
-from typing import Any
-
-
-def __getattr__(name: str) -> Any:
-    # RigError lives with the rig geometry, whose package loads torch. Imported on first use rather than
-    # here, so that the processes that only need these classes (the worker pool's parent, which starts
-    # its workers before anything else) do not pay for torch first.
-    if name == "RigError":
-        from app.geometry.rig import RigError
-
-        return RigError
-    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+from app.geometry.rig import RigError
 
 
 class TeleWideError(Exception):

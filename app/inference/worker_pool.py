@@ -59,11 +59,10 @@ if TYPE_CHECKING:
 
 log = logging.getLogger(__name__)
 
-def _domain_error(name: str) -> type[Exception] | None:
-    """The error class a worker sent back by name (one of ``app.errors.__all__``); anything else arrives
-    as a WorkerError. Looked up when needed: RigError's module loads torch, which this module does not."""
-    cls = getattr(errors, name, None) if name in errors.__all__ else None
-    return cls if isinstance(cls, type) else None
+# Error classes a worker may send back by name; anything else arrives as a WorkerError.
+_DOMAIN_ERRORS: dict[str, type[Exception]] = {
+    name: getattr(errors, name) for name in errors.__all__ if isinstance(getattr(errors, name), type)
+}
 
 _RESTART_BACKOFF_S = (0.0, 1.0, 2.0, 5.0, 10.0, 30.0)
 
@@ -442,7 +441,7 @@ class WorkerPool:
         elif kind == "error":
             self.counters["failed"] += 1
             name, text, retry = msg[3], msg[4], msg[5]
-            cls = _domain_error(name)
+            cls = _DOMAIN_ERRORS.get(name)
             if cls is Overloaded:
                 exc: BaseException = Overloaded(text, retry_after_s=retry or 1)
             elif cls is not None:
