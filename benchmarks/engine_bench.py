@@ -8,7 +8,8 @@ For each configuration a fresh process loads the pipeline, runs one warm-up and 
 (a rendered street scene from the synthetic test split), and reports the median wall time and the
 process's peak resident memory. Rows:
 
-* ``sgbm``: OpenCV StereoSGBM at tele resolution alone (the classical stereo source);
+* ``sgbm``: OpenCV StereoSGBM at tele resolution alone (the classical stereo source), and
+  ``sgbm, FOV only``: the same without the band right of the tele FOV (``SgbmConfig.match_right_band``);
 * every mode with ``stereo=classical`` and ``stereo=learned`` that the shipped store can run (lite);
 * the same modes with the ``paper`` profiles, built with random weights for timing only (never served),
   at their native resolution (work_width 0, maxdisp 192), to show what the faithful networks cost here;
@@ -93,7 +94,7 @@ def run_one(spec: dict) -> dict:
 
     torch.set_num_threads(spec["threads"])
     cv2.setNumThreads(spec["threads"])
-    from app.fusion.classical_stereo import classical_stereo
+    from app.fusion.classical_stereo import SgbmConfig, classical_stereo
     from app.inference.pipeline import Pipeline, PipelineRequest
     from app.inference.registry import ModelRegistry
 
@@ -103,7 +104,8 @@ def run_one(spec: dict) -> dict:
         return spec
     s = _pair()
     if spec["mode"] == "sgbm":
-        fn = lambda: classical_stereo(s.wide, s.tele, s.rig)
+        config = SgbmConfig(match_right_band=spec.get("band", True))
+        fn = lambda: classical_stereo(s.wide, s.tele, s.rig, config)
     elif spec["mode"].startswith("net:"):
         pipe = Pipeline(ModelRegistry.load(spec["store"], backend=backend, onnx_cache=spec.get("onnx_cache")))
         fn = _net_call(pipe, s, spec["mode"][4:])
@@ -145,8 +147,8 @@ def main(argv: list[str] | None = None) -> int:
 
     backends = args.backends.split(",")
     cache = args.onnx_cache or str(Settings().onnx_cache)
-    specs = [] if args.no_sgbm else [{"label": "sgbm", "mode": "sgbm", "stereo": "classical", "store": args.store,
-                                      "backend": "-"}]
+    sgbm = {"mode": "sgbm", "stereo": "classical", "store": args.store, "backend": "-"}
+    specs = [] if args.no_sgbm else [{"label": "sgbm", **sgbm}, {"label": "sgbm, FOV only", "band": False, **sgbm}]
     # each row with every backend back to back, so that a change of the machine's load between rows does
     # not fall on one backend only
     lite = {"label": "lite", "store": args.store, "onnx_cache": cache}

@@ -1,11 +1,15 @@
 """The classical baselines of the evaluation tables, next to the fusion modes.
 
-* ``sgbm+rowfill``: SGBM at tele resolution (T convention) and per-row nearest fill of the surround.
+* ``sgbm+rowfill``: SGBM at tele resolution (T convention) inside the tele FOV only, and per-row nearest
+  fill of the rest: the naive answer every method is compared with, kept as it was first measured (the
+  pipeline's SGBM also matches the band right of the FOV).
 * ``sgbm-w``: SGBM on the wide image against the zero-padded tele (the W convention); it has no
   estimate outside the tele FOV, so its surround is all wrong by construction.
 """
 
 from __future__ import annotations
+
+from dataclasses import replace
 
 import numpy as np
 
@@ -16,7 +20,7 @@ from app.geometry import TeleWideRig, tele_to_wide_frame
 
 def sgbm_row_fill(wide: np.ndarray, tele: np.ndarray, rig: TeleWideRig,
                   config: SgbmConfig = SgbmConfig()) -> np.ndarray:
-    centre, conf = classical_stereo(wide, tele, rig, config)
+    centre, conf = classical_stereo(wide, tele, rig, replace(config, match_right_band=False))
     filled, _ = row_fill(centre, rig, conf)
     return filled
 

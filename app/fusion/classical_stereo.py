@@ -3,8 +3,14 @@
 The wide image's tele rectangle is up-sampled to the tele image's pixels (left view) and matched against
 the tele image (right view), so matching uses the tele camera's full resolution. Bad matches are removed
 by a left-right consistency check (plus SGBM's own uniqueness test and speckle filter), and the tele-pixel
-disparity is converted to wide pixels on the wide frame. Outside the tele FOV, and where no consistent match
-exists (e.g. the left strip of the tele FOV whose match lies outside the tele image), the result is NaN.
+disparity is converted to wide pixels on the wide frame.
+
+The views overlap beyond the tele FOV too. The tele camera is right of the wide one, so a wide pixel at x
+with disparity d is seen by the tele at x - d: a near object up to ``max_disparity_wide_px`` right of the
+FOV's right edge is in the tele image, and the left view is extended by that band (:func:`right_band_px`;
+on the real train split a third of its labelled pixels get a match, 5 % of them wrong, where the surround
+estimate was wrong on most). Elsewhere, and where no consistent match exists (e.g. the left strip of the tele
+FOV whose match lies left of the tele image), the result is NaN.
 """
 
 from __future__ import annotations
@@ -16,7 +22,7 @@ import cv2
 import numpy as np
 
 from app.errors import InvalidInput
-from app.geometry import TeleWideRig, tele_disparity_to_wide, wide_crop_to_tele
+from app.geometry import TeleWideRig, wide_crop_to_tele
 from app.geometry.resample import resize_map
 
 SGBM_SCALE = 16  # StereoSGBM returns fixed-point disparities with 4 fractional bits
@@ -50,6 +56,8 @@ class SgbmConfig:
         use_wls: refine with the ximgproc WLS disparity filter (off by default: it blurs thin structures
             and its confidence is 0 in a band along the image borders, which become NaN).
         wls_lambda, wls_sigma: WLS filter parameters.
+        match_right_band: also match the band of up to ``max_disparity_wide_px`` wide columns right of the
+            tele FOV, whose near objects the tele image sees (module docstring); False matches the FOV only.
     """
 
     max_disparity_wide_px: float = 104.0
@@ -66,6 +74,7 @@ class SgbmConfig:
     use_wls: bool = False
     wls_lambda: float = 8000.0
     wls_sigma: float = 1.5
+    match_right_band: bool = True
 
     def __post_init__(self) -> None:
         if not (self.max_disparity_wide_px > 0 and self.block_size >= 1 and self.block_size % 2 == 1):
@@ -175,31 +184,78 @@ def _wls_refine(matcher: cv2.StereoSGBM, raw_l: np.ndarray, raw_r: np.ndarray, g
     return np.where(keep, filtered, np.nan).astype(np.float32), np.where(keep, conf, 0).astype(np.float32)
 
 
-def _confidence_to_wide(conf_tele: np.ndarray, disp_wide: np.ndarray, rig: TeleWideRig) -> np.ndarray:
-    """Resample a tele-grid confidence onto the wide frame like the disparity (validity-weighted);
-    0 outside the tele FOV and where the disparity is NaN."""
-    out = np.zeros(rig.wide_hw, np.float32)
-    out[rig.slices] = np.nan_to_num(resize_map(np.where(conf_tele > 0, conf_tele, np.nan), rig.rect_hw))
-    return np.where(np.isfinite(disp_wide), np.clip(out, 0, 1), 0).astype(np.float32)
+def right_band_px(config: SgbmConfig, rig: TeleWideRig) -> int:
+    """How many wide columns right of the tele FOV the matching covers (0 when it matches the FOV only or
+    the FOV touches the image's right edge)."""
+    if not config.match_right_band:
+        return 0
+    return int(min(rig.wide_hw[1] - rig.tele_rect[2], math.ceil(config.max_disparity_wide_px)))
+
+
+def stereo_region(config: SgbmConfig, rig: TeleWideRig) -> np.ndarray:
+    """(H, W) bool: where :func:`classical_stereo` can give a value -- the tele FOV and the band right of it."""
+    x0, y0, x1, y1 = rig.tele_rect
+    mask = np.zeros(rig.wide_hw, bool)
+    mask[y0:y1, x0:x1 + right_band_px(config, rig)] = True
+    return mask
+
+
+def _left_view(wide: np.ndarray, rig: TeleWideRig, band: int) -> tuple[np.ndarray, float]:
+    """The wide image's tele rectangle, extended by ``band`` columns to the right, at the tele image's pixel
+    size; and the horizontal scale it was resized with (tele px per wide px). That scale is the rig's
+    exactly without a band; with one, the band's tele width is rounded to whole pixels and it differs
+    slightly, which :func:`classical_stereo` corrects."""
+    if band == 0:
+        return wide_crop_to_tele(wide, rig), rig.tele_px_per_wide_px
+    x0, y0, x1, y1 = rig.tele_rect
+    th, tw = rig.tele_hw
+    width = tw + round(band * rig.tele_px_per_wide_px)
+    interp = cv2.INTER_CUBIC if rig.tele_px_per_wide_px > 1 else cv2.INTER_AREA
+    return cv2.resize(wide[y0:y1, x0:x1 + band], (width, th), interpolation=interp), width / (x1 - x0 + band)
 
 
 def classical_stereo(wide: np.ndarray, tele: np.ndarray, rig: TeleWideRig,
                      config: SgbmConfig = SgbmConfig()) -> tuple[np.ndarray, np.ndarray]:
-    """Tele-FOV disparity from a wide/tele pair with SGBM in the T convention.
+    """Disparity from a wide/tele pair with SGBM in the T convention, in the tele FOV and the band right of it.
 
     Args:
         wide: (H, W, 3) uint8 RGB wide (left) image, (H, W) = rig.wide_hw.
         tele: (h, w, 3) uint8 RGB tele (right) image, (h, w) = rig.tele_hw.
         rig: the tele-wide rig.
     Returns:
-        (disparity float32 (H, W) in wide pixels, NaN outside the tele FOV and where unmatched;
+        (disparity float32 (H, W) in wide pixels, NaN outside :func:`stereo_region` and where unmatched;
          confidence float32 (H, W) in [0, 1], 0 where the disparity is NaN).
     """
     for name, img, hw in (("wide", wide, rig.wide_hw), ("tele", tele, rig.tele_hw)):
         if img.dtype != np.uint8 or img.ndim != 3 or img.shape[:2] != tuple(hw) or img.shape[2] != 3:
             raise InvalidInput(f"{name} image must be uint8 {tuple(hw)}x3, got {img.dtype} {img.shape}")
-    left, right = normalise_pair(wide_crop_to_tele(wide, rig), tele, config.photometric)
-    ndisp = num_disparities(config.max_disparity_wide_px, rig)
-    disp_tele, conf_tele = sgbm_tele(left, right, ndisp, config)
-    disp_wide = tele_disparity_to_wide(disp_tele, rig)
-    return disp_wide, _confidence_to_wide(conf_tele, disp_wide, rig)
+    band = right_band_px(config, rig)
+    left_rgb, scale_x = _left_view(wide, rig, band)
+    left, right = normalise_pair(left_rgb, tele, config.photometric)
+    tw = right.shape[1]
+    # the tele image ends where the band begins: its columns are padded to the left view's width, and a
+    # match that lands in the padding is dropped below
+    right = cv2.copyMakeBorder(right, 0, 0, 0, left.shape[1] - tw, cv2.BORDER_REPLICATE)
+    disp_tele, conf_tele = sgbm_tele(left, right, num_disparities(config.max_disparity_wide_px, rig), config)
+    if band:
+        u = np.arange(left.shape[1], dtype=np.float32)[None, :]
+        # left column u shows wide x = x0 + (u + 0.5) / scale_x - 0.5, the tele samples at the rig's scale
+        # s: the measured disparity holds (u + 0.5) * (1 - s / scale_x) tele px that are not parallax
+        disp_tele = disp_tele - (u + 0.5) * np.float32(1 - rig.tele_px_per_wide_px / scale_x)
+        in_tele = u - disp_tele < tw - 0.5
+        disp_tele = np.where(in_tele, disp_tele, np.nan).astype(np.float32)
+        conf_tele = np.where(in_tele, conf_tele, 0).astype(np.float32)
+    return _to_wide(disp_tele, conf_tele, rig, band)
+
+
+def _to_wide(disp_tele: np.ndarray, conf_tele: np.ndarray, rig: TeleWideRig,
+             band: int) -> tuple[np.ndarray, np.ndarray]:
+    """Tele-grid disparity (tele px) and confidence as wide-frame maps over the tele rectangle and its band,
+    resampled validity-weighted so holes do not smear; the disparity in wide px."""
+    x0, y0, x1, y1 = rig.tele_rect
+    hw = (y1 - y0, x1 - x0 + band)
+    disp = np.full(rig.wide_hw, np.nan, np.float32)
+    disp[y0:y1, x0:x1 + band] = resize_map(disp_tele / np.float32(rig.tele_px_per_wide_px), hw)
+    conf = np.zeros(rig.wide_hw, np.float32)
+    conf[y0:y1, x0:x1 + band] = np.nan_to_num(resize_map(np.where(conf_tele > 0, conf_tele, np.nan), hw))
+    return disp, np.where(np.isfinite(disp), np.clip(conf, 0, 1), 0).astype(np.float32)

@@ -27,25 +27,28 @@ def _check_map(name: str, a: np.ndarray, rig: TeleWideRig) -> np.ndarray:
     return a
 
 
-def decision_select(centre_map: np.ndarray, surround_map: np.ndarray,
-                    rig: TeleWideRig) -> tuple[np.ndarray, np.ndarray]:
+def decision_select(centre_map: np.ndarray, surround_map: np.ndarray, rig: TeleWideRig,
+                    region: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
     """Merge a centre and a surround disparity map by region.
 
-    Inside the tele FOV a pixel takes ``centre_map`` where it is finite and falls back to
-    ``surround_map`` where the centre has no estimate (SGBM holes, occlusions); outside the tele FOV it
-    takes ``surround_map``.
+    Inside the stereo region (the tele FOV unless ``region`` says more: SGBM also matches the band right of
+    it, :func:`app.fusion.classical_stereo.stereo_region`) a pixel takes ``centre_map`` where it is finite
+    and falls back to ``surround_map`` where the centre has no estimate (SGBM holes, occlusions); outside
+    it takes ``surround_map``.
 
     Args:
         centre_map: (H, W) float disparity, wide pixels, NaN = no estimate.
         surround_map: (H, W) float disparity, wide pixels, NaN = no estimate.
         rig: gives the tele FOV; (H, W) = rig.wide_hw.
+        region: optional (H, W) bool, where the centre map is measured; the tele FOV by default.
     Returns:
         (merged float32 (H, W) with NaN where neither source has a value,
          source uint8 (H, W) of :class:`Source` values).
     """
     centre = _check_map("centre_map", centre_map, rig)
     surround = _check_map("surround_map", surround_map, rig)
-    use_centre = rig.tele_mask() & np.isfinite(centre)
+    inside = rig.tele_mask() if region is None else _check_map("region", region, rig).astype(bool)
+    use_centre = inside & np.isfinite(centre)
     use_surround = ~use_centre & np.isfinite(surround)
     merged = np.where(use_centre, centre, np.where(use_surround, surround, np.nan)).astype(np.float32)
     source = np.full(rig.wide_hw, Source.none, np.uint8)

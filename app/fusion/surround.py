@@ -404,7 +404,9 @@ def background_planes(centre: np.ndarray, rig: TeleWideRig, confidence: np.ndarr
         enough points.
     """
     d, c = _check_centre(centre, confidence, rig)
-    valid = np.isfinite(d) & (c > 0)
+    # fitted to the tele FOV's pixels only: SGBM's matches right of it (classical_stereo's band) exist only
+    # where something is near enough for the tele to see it, a sample biased toward the foreground
+    valid = np.isfinite(d) & (c > 0) & rig.tele_mask()
     h, w = d.shape
     planes, centres = _band_planes(d, valid, rig, config)
     if not np.isfinite(planes[:, 0]).any():

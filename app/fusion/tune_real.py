@@ -3,6 +3,7 @@ of ``../shared/realstereo`` (KITTI 2012 street frames and Middlebury rooms), by 
 
     python -m app tune real --root ../shared/realstereo            # the staged search on split "train"
     python -m app tune real --root ../shared/realstereo --measure  # today's defaults on split "val"
+                                                                   # (--split train: on the train split)
 
 The objective is the mean of the per-kind D1-all (KITTI's pooled pixels outnumber Middlebury's seven to
 one, so a pooled D1 would tune for streets alone). The search is staged, as the synthetic one
@@ -22,7 +23,13 @@ from pathlib import Path
 
 from app.evaluation import MetricAccumulator
 from app.fusion.classical_stereo import SgbmConfig, classical_stereo
-from app.fusion.surround import CompletionConfig, FgsFillConfig, GeodesicConfig, PlaneConfig, complete_surround
+from app.fusion.surround import (
+    CompletionConfig,
+    FgsFillConfig,
+    GeodesicConfig,
+    PlaneConfig,
+    complete_surround,
+)
 from app.fusion.tune import Pair, best_of, grid, max_disparity
 
 REAL_KINDS = ("kitti", "middlebury")
@@ -42,7 +49,7 @@ HOLES_GRID = {"centre_holes": ("method", "row"), "cutoff_px": (6.0, 9.0, 12.0, 1
 # rerun reproduces round 6 whatever today's defaults are.
 START_SGBM = SgbmConfig(max_disparity_wide_px=184.0, block_size=9, p1_per_px=8, p2_per_px=160, uniqueness_ratio=10,
                         speckle_window=100, speckle_range=2, pre_filter_cap=31, lr_max_diff_px=2.0, pad=True,
-                        photometric="meanstd", use_wls=False)
+                        photometric="meanstd", use_wls=False, match_right_band=False)
 START_COMPLETION = CompletionConfig(
     method="geodesic", centre_holes="method",
     planes=PlaneConfig(n_bands=8, quantile=1.0, vertical="plane", inlier_px=1.0, ransac_iters=64, behind_penalty=0.0,
@@ -159,9 +166,13 @@ def measure_real(root: str | Path, split: str = "val", workers: int = 2) -> None
     try:
         print(f"\n### real {split} split, {len(pairs)} pairs: D1-all % per kind\n")
         print("| completion | " + " | ".join(REAL_KINDS) + " | mean |\n|---|" + "---|" * (len(REAL_KINDS) + 1))
-        for method in ("row", "planes", "geodesic", "fgs"):
-            r = scorer.objective(SgbmConfig(), dataclasses.replace(CompletionConfig(), method=method))
-            print(f"| {method} | " + " | ".join(f"{r[f'd1_all_{k}']:.2f}" for k in REAL_KINDS) + f" | {r['d1_all']:.2f} |")
+        fov_only = SgbmConfig(match_right_band=False)
+        for label, sgbm, method in (("row", SgbmConfig(), "row"), ("planes", SgbmConfig(), "planes"),
+                                    ("geodesic", SgbmConfig(), "geodesic"), ("fgs", SgbmConfig(), "fgs"),
+                                    ("row, SGBM in the tele FOV only", fov_only, "row"),
+                                    ("geodesic, SGBM in the tele FOV only", fov_only, "geodesic")):
+            r = scorer.objective(sgbm, dataclasses.replace(CompletionConfig(), method=method))
+            print(f"| {label} | " + " | ".join(f"{r[f'd1_all_{k}']:.2f}" for k in REAL_KINDS) + f" | {r['d1_all']:.2f} |")
     finally:
         scorer.close()
 

@@ -38,25 +38,27 @@ class FusionMode:
 
 FUSION_MODES: dict[str, FusionMode] = {m.name: m for m in (
     FusionMode("sm", "Stereo estimate alone. Learned: MT-TW-SMNet's stereo branch over the full wide FOV. "
-               "Classical: SGBM, valid only where it finds a match inside the tele FOV (NaN elsewhere).",
+               "Classical: SGBM, valid only where it finds a match: inside the tele FOV and in the band right of "
+               "it that the tele image also sees (NaN elsewhere).",
                "MT-TW-SMNet, Table I", (MT_TW_SMNET,), ()),
     FusionMode("side", "Single-image estimate of the wide image (MT-TW-SMNet's SIDE branch; the tele "
                "image is not used).", "SHG-SIDENet, Table I", (MT_TW_SMNET,), (MT_TW_SMNET,)),
-    FusionMode("ds", "Decision selection: the stereo estimate inside the tele FOV, the single-image "
-               "estimate outside.", "Decision selection (Sec. V-C)", (MT_TW_SMNET,), (MT_TW_SMNET,)),
+    FusionMode("ds", "Decision selection: the stereo estimate where it is measured (the tele FOV; with "
+               "SGBM also the band right of it, and SGBM's holes closed by their row's nearest match), "
+               "the single-image estimate elsewhere.", "Decision selection (Sec. V-C)", (MT_TW_SMNET,), (MT_TW_SMNET,)),
     FusionMode("ds_fgs", "ds, then the Fast Global Smoother guided by the wide image replaces a strip "
                "around the tele border.", "DS + FGS, Table V", (MT_TW_SMNET,), (MT_TW_SMNET,)),
-    FusionMode("prop", "The stereo estimate inside the tele FOV and a classical completion outside: "
+    FusionMode("prop", "The stereo estimate where it is measured and a classical completion elsewhere: "
                "background planes per band plus an edge-aware geodesic fill. Needs no trained model "
                "with stereo=classical.", "none (ours; a classical baseline)", (MT_TW_SMNET,), ()),
     FusionMode("rgbd", "RGBD-SHG-SIDENet fed with sparse samples (20 %) of the stereo estimate in the "
                "tele FOV.", "RGBD-SHG-SIDENet(MT), Table IV", (MT_TW_SMNET, RGBD_SIDENET), (RGBD_SIDENET,)),
-    FusionMode("rgbd_ds", "rgbd, with the stereo estimate kept inside the tele FOV.",
+    FusionMode("rgbd_ds", "rgbd, with the stereo estimate kept where it is measured (as in ds).",
                "RGBD-SHG-SIDENet(MT) + DS, Table VI", (MT_TW_SMNET, RGBD_SIDENET), (RGBD_SIDENET,)),
     FusionMode("shg", "SHG-Fusion of the rgbd estimate and the stereo estimate.",
                "RGBD-SHG-SIDENet(MT) + MT-TW-SMNet + SHG, Table VI",
                (MT_TW_SMNET, RGBD_SIDENET, SHG_FUSION), (RGBD_SIDENET, SHG_FUSION)),
-    FusionMode("full", "shg, then decision selection with the stereo estimate inside the tele FOV: the "
-               "paper's best pipeline.", "MT-TW Fusion: + SHG + DS, Table VI",
+    FusionMode("full", "shg, then decision selection with the stereo estimate where it is measured (as "
+               "in ds): the paper's best pipeline.", "MT-TW Fusion: + SHG + DS, Table VI",
                (MT_TW_SMNET, RGBD_SIDENET, SHG_FUSION), (RGBD_SIDENET, SHG_FUSION)),
 )}

@@ -98,6 +98,10 @@ class TrainConfig:
     # what validation scores: the network's 'output' over the whole image, or the 'decision' the pipeline
     # makes from it (SGBM where it matched inside the tele FOV, the output elsewhere: rgbd_ds and full)
     validate_as: str = "output"
+    # parameter-name prefixes that keep their initial weights (e.g. "features.encoder": an ImageNet encoder
+    # fine-tuned on a few hundred real frames forgets what made it general); their BatchNorm statistics
+    # stay frozen too
+    freeze: tuple[str, ...] = ()
     data: DataConfig = field(default_factory=DataConfig)
     loss: LossConfig = field(default_factory=LossConfig)
 
@@ -140,7 +144,7 @@ def _build(cls, raw: dict[str, Any]):
             v = _build(DataConfig, v)
         elif k == "loss":
             v = _build(LossConfig, v)
-        elif k in ("families", "hw", "exclude_families") and isinstance(v, list):
+        elif k in ("families", "hw", "exclude_families", "freeze") and isinstance(v, list):
             v = tuple(v)
         kwargs[k] = v
     return cls(**kwargs)

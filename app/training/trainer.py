@@ -27,7 +27,14 @@ from app.nets.efficientnet_lite import PRETRAINED_SOURCE
 from app.nets.registry import build_network, network_config
 from app.training import losses
 from app.training.config import TrainConfig
-from app.training.prepared import check_cache_config, load_prepared, prepare_data, real_split_sizes, sample_path
+from app.training.prepared import (
+    CONFIG_FILE,
+    check_cache_config,
+    load_prepared,
+    prepare_data,
+    real_split_sizes,
+    sample_path,
+)
 from app.training.tasks import TASKS, StepOutput
 
 
@@ -48,6 +55,7 @@ class PreparedDataset:
     def __init__(self, cache_dir: Path, split: str, n: int, maxdisp: int, multiple: int = 1,
                  exclude_families: tuple[str, ...] = (), kind_repeat: dict[str, int] | None = None,
                  gray_prob: float = 0.0, flip_prob: float = 0.0, jitter: float = 0.0) -> None:
+        self.cache_dir = Path(cache_dir)
         self.paths = [sample_path(cache_dir, split, i) for i in range(n)]
         missing = [p for p in self.paths if not p.exists()]
         if missing:
@@ -187,6 +195,24 @@ def _crop(item: dict[str, torch.Tensor], hw: tuple[int, int], rng: np.random.Gen
     return out
 
 
+def freeze(net: torch.nn.Module, prefixes: tuple[str, ...]) -> int:
+    """Stop training the parameters whose names start with one of ``prefixes`` and the running statistics
+    of the BatchNorm layers under them (momentum 0: train-mode batches no longer move them). Returns the
+    number of frozen parameters; a prefix that matches nothing is an error, not a silent no-op."""
+    frozen = 0
+    for prefix in prefixes:
+        matched = [p for name, p in net.named_parameters() if name.startswith(prefix)]
+        if not matched:
+            raise ValueError(f"freeze: no parameter of {type(net).__name__} starts with {prefix!r}")
+        for p in matched:
+            p.requires_grad_(False)
+            frozen += p.numel()
+        for name, module in net.named_modules():
+            if name.startswith(prefix) and isinstance(module, torch.nn.modules.batchnorm._BatchNorm):
+                module.momentum = 0.0
+    return frozen
+
+
 def batch_indices(seed: int, step: int, batch_size: int, n: int) -> np.ndarray:
     """The sample indices of ``step``: epochs are seeded permutations, so any step can be recomputed."""
     per_epoch = max(1, n // batch_size)
@@ -220,20 +246,26 @@ def validate(task, data: PreparedDataset, device: torch.device, seed: int,
     """Pixel-weighted D1 and EPE of the main output over the validation split, plus the same for the
     classical completion (the bar a correction model has to clear). Real samples are pooled per kind and
     the kinds averaged. ``validate_as="decision"`` scores the pipeline's decision selection instead of the
-    bare output: SGBM's matches inside the tele FOV, the network everywhere else.
+    bare output: SGBM inside the tele FOV (its holes closed by row, as the pipeline closes them), the
+    network everywhere else.
 
     Errors are measured in pixels of the full-size wide image, as the evaluation measures them: D1's
     3-pixel tolerance taken on a working grid 3x smaller than the photo would be a 9-pixel tolerance on
     the photo (it made a native 160x384 validation read 15 points better than the same model measured
     through the pipeline)."""
     task.net.eval()
+    row_closed = validate_as == "decision" and _closes_centre_holes_by_row(data.cache_dir)
     counts: dict[str, np.ndarray] = {}  # kind -> [wrong, wrong_prior, err_sum, total]
     gen = torch.Generator().manual_seed(seed)
     for i in range(len(data)):
         b = data.batch([i], device)
         pred = task(b, gen).main.disparity
-        if validate_as == "decision":  # what rgbd_ds and full answer: SGBM where it matched in the tele FOV
-            pred = torch.where(b["tele_mask"] & b["sgbm_valid"], b["sgbm"], pred)
+        if validate_as == "decision":  # what rgbd_ds and full answer: inside the tele FOV, SGBM where it
+            # matched and its row's nearest match in its holes; the cached completion is exactly that there
+            # when it closes the centre's holes by row (the pipeline's decision_centre)
+            # (and SGBM's matches in the band right of the FOV, where a cache has them)
+            matched = torch.where(b["sgbm_valid"], b["sgbm"], pred)
+            pred = torch.where(b["tele_mask"], b["completion"] if row_closed else matched, matched)
         k = b["wide_px"].view(-1, 1, 1)
         gt, valid = b["disparity"] * k, b["valid"]
         c = counts.setdefault(data.kinds[i], np.zeros(4))
@@ -251,6 +283,12 @@ def validate(task, data: PreparedDataset, device: torch.device, seed: int,
     if len(per) > 1:
         out.update({f"val_d1_{kind}": float(v[0]) for kind, v in per.items()})
     return out
+
+
+def _closes_centre_holes_by_row(cache_dir: Path) -> bool:
+    """Whether a cache's completion closed the tele FOV's holes by row (``centre_holes: row``)."""
+    path = cache_dir / CONFIG_FILE
+    return path.exists() and json.loads(path.read_text())["completion"].get("centre_holes") == "row"
 
 
 def _augmentation(d) -> str:
@@ -326,6 +364,7 @@ def train(cfg: TrainConfig, resume: bool = False, max_minutes: float | None = No
         source, _ = load_network(Path(cfg.init_from))
         net.load_state_dict(source.state_dict())
     net = net.to(device).train()
+    freeze(net, cfg.freeze)
     maxdisp, multiple = int(net.cfg.maxdisp), int(net.cfg.input_multiple)
     n_train, n_val = real_split_sizes(cfg) if d.source == "realstereo" else (d.n_train, d.n_val)
     train_data = PreparedDataset(Path(d.cache_dir), "train", n_train, maxdisp, multiple, d.exclude_families,
@@ -333,7 +372,8 @@ def train(cfg: TrainConfig, resume: bool = False, max_minutes: float | None = No
     val_data = PreparedDataset(Path(d.cache_dir), "val", n_val, maxdisp, multiple)
     crop_hw = tuple(d.hw) if d.render == "full" else None
     task = TASKS[cfg.architecture](cfg, net, _load_upstream(cfg, device))
-    opt = torch.optim.AdamW(net.parameters(), lr=cfg.lr, weight_decay=cfg.weight_decay)
+    trainable = [p for p in net.parameters() if p.requires_grad]
+    opt = torch.optim.AdamW(trainable, lr=cfg.lr, weight_decay=cfg.weight_decay)
 
     step, best, elapsed = 0, {"val_d1": float("inf")}, 0.0
     if resuming:

@@ -4,6 +4,7 @@ import numpy as np
 import pytest
 
 from app.errors import InvalidInput, ModelUnavailable
+from app.fusion.classical_stereo import stereo_region
 from app.geometry import TeleWideRig
 from app.inference.modes import FUSION_MODES, MT_TW_SMNET, StereoSource
 from app.inference.pipeline import Pipeline, PipelineRequest
@@ -31,7 +32,8 @@ def test_every_mode_gives_a_full_size_map(pipeline, request_of, pair, mode, ster
     assert res.mode == mode and res.stereo == StereoSource(stereo)
     rig = request_of(mode, stereo).rig
     if mode == "sm" and stereo == "classical":
-        assert np.isnan(res.disparity[rig.surround_mask()]).all()  # SGBM alone: nothing outside the tele FOV
+        # SGBM alone: nothing outside the tele FOV and the band right of it that the tele sees
+        assert np.isnan(res.disparity[~stereo_region(pipeline.classical, rig)]).all()
     else:
         assert np.isfinite(res.disparity).mean() > 0.95
     expected = set(FUSION_MODES[mode].models(StereoSource(stereo)))
@@ -45,6 +47,23 @@ def test_decision_selection_keeps_stereo_inside(pipeline, request_of):
         out = pipeline.run(request_of(mode, "learned")).disparity
         inside = rig.tele_mask()
         np.testing.assert_allclose(out[inside], sm[inside], rtol=0, atol=1e-5)
+
+
+def test_classical_decision_closes_sgbm_holes_by_row_not_with_the_network(pipeline, request_of):
+    """Inside the tele FOV the decision modes answer SGBM where it matched and, in its holes, the nearest
+    match of the same row -- the value `prop` gives there -- whatever the surround network says."""
+    sm = pipeline.run(request_of("sm", "classical")).disparity
+    prop = pipeline.run(request_of("prop", "classical")).disparity
+    inside = request_of("sm", "classical").rig.tele_mask()
+    holes = inside & ~np.isfinite(sm)
+    assert holes.sum() > 50  # the pair's occlusions and the FOV's left strip give SGBM holes to close
+    for mode, surround_mode in (("rgbd_ds", "rgbd"), ("full", "shg")):
+        out = pipeline.run(request_of(mode, "classical")).disparity
+        matched = inside & np.isfinite(sm)
+        np.testing.assert_array_equal(out[matched], sm[matched])
+        np.testing.assert_allclose(out[holes], prop[holes], rtol=0, atol=1e-6)
+        surround_net = pipeline.run(request_of(surround_mode, "classical")).disparity
+        assert not np.allclose(out[holes], surround_net[holes], atol=1e-3)
 
 
 def test_classical_centre_recovers_the_planar_disparity(pipeline, request_of, pair):

@@ -213,6 +213,25 @@ def test_fine_tuning_starts_from_the_stored_weights(tmp_path, fake_realstereo):
     assert not all(torch.equal(fresh.state_dict()[k], after[k]) for k in learned)
 
 
+def test_frozen_parameters_and_their_batchnorm_statistics_keep_the_stored_weights(tmp_path, fake_realstereo):
+    first = _real_cfg(tmp_path / "a", fake_realstereo, steps=2)
+    train(first)
+    (vdir,) = latest_versions(Path(first.store)).values()
+    tuned = replace(_real_cfg(tmp_path / "b", fake_realstereo, steps=2), init_from=str(vdir), lr=1e-2,
+                    freeze=("features.",))
+    train(tuned)
+    # the last step's weights (the export is the best checkpoint, which may be the start)
+    before = load_file(vdir / "model.safetensors")
+    after = torch.load(Path(tuned.run_dir) / "last.pt", weights_only=True)["model"]
+    frozen = [k for k in before if k.startswith("features.") and "num_batches" not in k]
+    trained = [k for k in before if not k.startswith("features.") and "running_" not in k]
+    assert frozen and any("running_mean" in k for k in frozen)
+    assert all(torch.equal(before[k], after[k]) for k in frozen)
+    assert any(not torch.equal(before[k], after[k]) for k in trained)
+    with pytest.raises(ValueError, match="no parameter"):
+        train(replace(tuned, run_dir=str(tmp_path / "c"), freeze=("encoder.typo",)))
+
+
 def _tiny_rgbd_config() -> dict:
     from app.nets.registry import network_config
 
