@@ -47,7 +47,9 @@ def decision_select(centre_map: np.ndarray, surround_map: np.ndarray, rig: TeleW
     """
     centre = _check_map("centre_map", centre_map, rig)
     surround = _check_map("surround_map", surround_map, rig)
-    inside = rig.tele_mask() if region is None else _check_map("region", region, rig).astype(bool)
+    inside = rig.tele_mask() if region is None else np.asarray(region, bool)
+    if inside.shape != tuple(rig.wide_hw):
+        raise InvalidInput(f"region is {inside.shape}, the rig's wide image is {tuple(rig.wide_hw)}")
     use_centre = inside & np.isfinite(centre)
     use_surround = ~use_centre & np.isfinite(surround)
     merged = np.where(use_centre, centre, np.where(use_surround, surround, np.nan)).astype(np.float32)

@@ -27,14 +27,8 @@ from app.nets.efficientnet_lite import PRETRAINED_SOURCE
 from app.nets.registry import build_network, network_config
 from app.training import losses
 from app.training.config import TrainConfig
-from app.training.prepared import (
-    CONFIG_FILE,
-    check_cache_config,
-    load_prepared,
-    prepare_data,
-    real_split_sizes,
-    sample_path,
-)
+from app.training.prepared import (check_cache_config, load_prepared, prepare_data, real_split_sizes,
+                                  sample_path)
 from app.training.tasks import TASKS, StepOutput
 
 
@@ -254,16 +248,17 @@ def validate(task, data: PreparedDataset, device: torch.device, seed: int,
     the photo (it made a native 160x384 validation read 15 points better than the same model measured
     through the pipeline)."""
     task.net.eval()
-    row_closed = validate_as == "decision" and _closes_centre_holes_by_row(data.cache_dir)
+    # the cached completion closes the tele FOV's holes by row when its settings say so (centre_holes: row)
+    row_closed = (validate_as == "decision"
+                  and check_cache_config(data.cache_dir)["completion"].get("centre_holes") == "row")
     counts: dict[str, np.ndarray] = {}  # kind -> [wrong, wrong_prior, err_sum, total]
     gen = torch.Generator().manual_seed(seed)
     for i in range(len(data)):
         b = data.batch([i], device)
         pred = task(b, gen).main.disparity
-        if validate_as == "decision":  # what rgbd_ds and full answer: inside the tele FOV, SGBM where it
-            # matched and its row's nearest match in its holes; the cached completion is exactly that there
-            # when it closes the centre's holes by row (the pipeline's decision_centre)
-            # (and SGBM's matches in the band right of the FOV, where a cache has them)
+        if validate_as == "decision":  # what rgbd_ds and full answer (the pipeline's decision_centre):
+            # inside the tele FOV SGBM with its holes closed by row, which the cached completion is there;
+            # outside it SGBM's matches in the band right of the FOV, where the cache has them
             matched = torch.where(b["sgbm_valid"], b["sgbm"], pred)
             pred = torch.where(b["tele_mask"], b["completion"] if row_closed else matched, matched)
         k = b["wide_px"].view(-1, 1, 1)
@@ -283,12 +278,6 @@ def validate(task, data: PreparedDataset, device: torch.device, seed: int,
     if len(per) > 1:
         out.update({f"val_d1_{kind}": float(v[0]) for kind, v in per.items()})
     return out
-
-
-def _closes_centre_holes_by_row(cache_dir: Path) -> bool:
-    """Whether a cache's completion closed the tele FOV's holes by row (``centre_holes: row``)."""
-    path = cache_dir / CONFIG_FILE
-    return path.exists() and json.loads(path.read_text())["completion"].get("centre_holes") == "row"
 
 
 def _augmentation(d) -> str:
