@@ -692,6 +692,7 @@ components:
       - rgbd_ds
       - shg
       - full
+      - auto
       title: FusionModeName
     FusionModeOut:
       properties:

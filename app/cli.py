@@ -13,7 +13,7 @@
     python -m app bench-nets [--runs 5]
     python -m app export onnx [--model NAME] [--out DIR]  ONNX graphs + manifests (docs/onnx.md)
     python -m app tune tune|measure [--n 24]         the classical defaults (docs/tuning.md)
-    python -m app tune real --root DIR [--measure [--split train|val]]   the classical defaults, real data
+    python -m app tune real --root DIR [--measure [--split train|val] | --street]   the classical defaults, real data
 """
 
 from __future__ import annotations
@@ -229,6 +229,8 @@ def cmd_tune(args) -> int:
         workers = tune_real.default_workers()
         if args.measure:
             tune_real.measure_real(args.root, args.split, workers)
+        elif args.street:
+            tune_real.tune_street(args.root, workers)
         else:
             tune_real.tune_real(args.root, workers)
         return 0
@@ -441,6 +443,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--root", type=Path, default=None, help="real: the real stereo folder")
     p.add_argument("--measure", action="store_true", help="real: measure the defaults on a split")
     p.add_argument("--split", choices=("train", "val"), default="val", help="real --measure: which split")
+    p.add_argument("--street", action="store_true",
+                   help="real: round 8 only, the street sides and the holes' fill from today's defaults")
     p.set_defaults(func=cmd_tune)
 
     p = sub.add_parser("demo-examples", help="write the demo page's example pairs (app/static/examples)")

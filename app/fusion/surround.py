@@ -29,12 +29,56 @@ import numpy as np
 import scipy.sparse as sp
 from scipy.sparse.csgraph import dijkstra
 
+from app.dataclass_io import config_from_dict
 from app.errors import InvalidInput
 from app.fusion.seam import fgs_normalised
 from app.geometry import TeleWideRig
 from app.geometry.resample import resize_map
 
 METHODS = ("row", "planes", "geodesic", "fgs")
+CENTRE_HOLES = ("row", "background", "method")
+
+
+@dataclass(frozen=True)
+class StreetConfig:
+    """Street sides: what lies left and right of the tele FOV in a street scene.
+
+    A camera looking down a street sees the road and, beside it, facades, parked cars and fences that run
+    along the road, parallel to the optical axis. Such a surface has disparity zero at the vanishing point
+    (the tele FOV's centre: the two cameras' parallel axes) and its disparity grows linearly with the
+    distance from it, so a row whose FOV edge at column ``x_e`` shows disparity ``e`` continues outward as
+    ``e * (x - cx) / (x_e - cx)``. The road itself keeps its disparity along a row. A row continues as road
+    when its edge value is not in front of the ground plane there (within ``road_tol_px``); otherwise
+    (an object, or a row above the horizon) it continues as a side surface. A band plane fitted to the
+    centre does neither: on the real train split's KITTI frames the planes were wrong on about 80 % of the
+    pixels beside the FOV.
+
+    The scene counts as a street when the centre shows a ground plane (:func:`ground_plane`) whose horizon
+    (its zero-disparity row at ``cx``) lies between ``horizon[0]`` and ``horizon[1]`` of the image height.
+    A room or a close-up has no such horizon (Middlebury: far above the image, or no ground at all), and
+    nothing changes for it.
+
+    Attributes:
+        enabled: whether street sides are used at all.
+        edge_matches: the row's matches nearest the FOV's edge whose median gives ``e`` (and ``x_e``); the
+            right edge includes SGBM's band right of the FOV.
+        road_tol_px: how far in front of the ground plane an edge value may lie and still be road.
+        horizon: the range of the horizon row, as fractions of the image height, for a street.
+        down_to_ground: below the FOV, continue what stands in its last rows (a car, a wall) straight down
+            until the ground plane comes nearer than it (an upright surface's disparity does not change
+            with the row); else the rows below take the ground plane alone.
+    """
+
+    enabled: bool = True
+    edge_matches: int = 8
+    road_tol_px: float = 3.0
+    horizon: tuple[float, float] = (0.3, 0.7)
+    down_to_ground: bool = True
+
+    def __post_init__(self) -> None:
+        if not (self.edge_matches >= 1 and self.road_tol_px >= 0 and len(self.horizon) == 2
+                and 0 <= self.horizon[0] <= self.horizon[1] <= 1):
+            raise InvalidInput(f"invalid street config {self}")
 
 
 @dataclass(frozen=True)
@@ -59,6 +103,7 @@ class PlaneConfig:
             plane fitted to the background above them does not. 0 turns it off.
         ground_slope_x: whether the ground plane keeps its fitted horizontal slope; False fits d = b y + c
             (a level ground seen by a level rectified rig has no horizontal slope).
+        street: the sides of the tele FOV's rows in a street scene (:class:`StreetConfig`).
     """
 
     n_bands: int = 8
@@ -71,6 +116,7 @@ class PlaneConfig:
     max_points: int = 1000
     ground_rows: float = 0.25
     ground_slope_x: bool = True
+    street: StreetConfig = field(default_factory=StreetConfig)
 
     def __post_init__(self) -> None:
         if not (self.n_bands >= 1 and 0 < self.quantile <= 1 and self.inlier_px > 0 and self.min_points >= 3
@@ -131,7 +177,8 @@ class CompletionConfig:
         decay_px: the confidence of a filled pixel is its source's times exp(-distance / decay_px).
         plane_confidence: the confidence given to pixels filled from the background planes.
         centre_holes: 'row' closes the holes inside the tele FOV with the nearest valid value in their row
-            (:func:`fill_centre_holes`) before the method fills the rest; 'method' leaves them to the method.
+            (:func:`fill_centre_holes`) before the method fills the rest; 'background' with the farther of
+            the row's two neighbours, where it has both; 'method' leaves them to the method.
     """
 
     method: str = "geodesic"
@@ -140,15 +187,27 @@ class CompletionConfig:
     fgs: FgsFillConfig = field(default_factory=FgsFillConfig)
     decay_px: float = 50.0
     plane_confidence: float = 0.1
-    centre_holes: str = "row"
+    centre_holes: str = "background"
 
     def __post_init__(self) -> None:
         if self.method not in METHODS:
             raise InvalidInput(f"method must be one of {METHODS}, got {self.method!r}")
-        if self.centre_holes not in ("row", "method"):
-            raise InvalidInput(f"centre_holes must be 'row' or 'method', got {self.centre_holes!r}")
+        if self.centre_holes not in CENTRE_HOLES:
+            raise InvalidInput(f"centre_holes must be one of {CENTRE_HOLES}, got {self.centre_holes!r}")
         if not (self.decay_px > 0 and 0 <= self.plane_confidence <= 1):
             raise InvalidInput(f"invalid completion config {self}")
+
+
+def completion_from_record(record: dict) -> CompletionConfig:
+    """The completion settings a model manifest or a training cache recorded.
+
+    Records written before :class:`StreetConfig` existed hold no ``planes.street``; they were made without
+    street sides, so those are off for them (the default would turn them on and feed such a model a prior
+    it never saw)."""
+    planes = record.get("planes", {})
+    if "street" not in planes:
+        record = {**record, "planes": {**planes, "street": {"enabled": False}}}
+    return config_from_dict(CompletionConfig, record)
 
 
 # -- input checks --------------------------------------------------------------------------------------
@@ -194,17 +253,32 @@ def _apply_fallback(val: np.ndarray, conf: np.ndarray, fallback: np.ndarray | No
 
 # -- row fill (the baseline) ---------------------------------------------------------------------------
 
-def _nearest_in_rows(valid: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Column of the nearest valid pixel in each pixel's row and its distance; (-1, inf) in empty rows."""
+def _row_neighbours(valid: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """Columns of the nearest valid pixel left and right of each pixel in its row (-1 where there is none)
+    and their distances (inf where there is none)."""
     h, w = valid.shape
     cols = np.broadcast_to(np.arange(w), (h, w))
     left = np.maximum.accumulate(np.where(valid, cols, -1), axis=1)
     right = np.minimum.accumulate(np.where(valid, cols, w)[:, ::-1], axis=1)[:, ::-1]
     dist_l = np.where(left >= 0, cols - left, np.inf)
     dist_r = np.where(right < w, right - cols, np.inf)
-    nearest = np.where(dist_l <= dist_r, left, right)
-    dist = np.minimum(dist_l, dist_r)
-    return np.where(np.isfinite(dist), nearest, -1), dist
+    return left, np.where(right < w, right, -1), dist_l, dist_r
+
+
+def _nearest_in_rows(valid: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Column of the nearest valid pixel in each pixel's row and its distance; (-1, inf) in empty rows."""
+    left, right, dist_l, dist_r = _row_neighbours(valid)
+    return np.where(dist_l <= dist_r, left, right), np.minimum(dist_l, dist_r)
+
+
+def _background_in_rows(d: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Column of the farther (smaller-disparity) of the two valid neighbours in each pixel's row, or the
+    only one there is, and its distance; (-1, inf) in empty rows."""
+    rows = np.arange(d.shape[0])[:, None]
+    left, right, dist_l, dist_r = _row_neighbours(np.isfinite(d))
+    both = (left >= 0) & (right >= 0)
+    take_left = np.where(both, d[rows, np.maximum(left, 0)] <= d[rows, np.maximum(right, 0)], left >= 0)
+    return np.where(take_left, left, right), np.where(take_left, dist_l, dist_r)
 
 
 def _nearest_good_row(good: np.ndarray) -> np.ndarray:
@@ -247,13 +321,15 @@ def row_fill(centre: np.ndarray, rig: TeleWideRig, confidence: np.ndarray | None
 
 
 def fill_centre_holes(centre: np.ndarray, confidence: np.ndarray, rig: TeleWideRig,
-                      decay_px: float = 50.0) -> tuple[np.ndarray, np.ndarray]:
-    """Close the holes of a centre estimate inside the tele FOV with the nearest valid value in the row.
+                      decay_px: float = 50.0, background: bool = False) -> tuple[np.ndarray, np.ndarray]:
+    """Close the holes of a centre estimate inside the tele FOV with a valid value of their row.
 
     Most of SGBM's holes are occlusions beside a near object and the strip along the FOV's left edge whose
     match leaves the tele image; both are continued best by their row's neighbour (on the real train split
     this closes them better than the geodesic fill and the planes: KITTI D1-cen 6.15 against 6.89 %).
-    Rows of the FOV with no valid value are left NaN for the completion method.
+    ``background`` takes the farther of the two neighbours instead of the nearer one where a hole has
+    both: an occluded pixel belongs to the surface behind the object that hides it. Rows of the FOV with
+    no valid value are left NaN for the completion method.
 
     Args:
         centre: (H, W) disparity, wide px, NaN = no estimate; confidence: (H, W) in [0, 1].
@@ -263,7 +339,7 @@ def fill_centre_holes(centre: np.ndarray, confidence: np.ndarray, rig: TeleWideR
     """
     x0, y0, x1, y1 = rig.tele_rect
     d = centre[y0:y1, x0:x1]
-    col, dist = _nearest_in_rows(np.isfinite(d))
+    col, dist = _background_in_rows(d) if background else _nearest_in_rows(np.isfinite(d))
     reach = col >= 0
     rows = np.broadcast_to(np.arange(d.shape[0])[:, None], d.shape)
     src = np.where(reach, col, 0)
@@ -432,7 +508,103 @@ def background_planes(centre: np.ndarray, rig: TeleWideRig, confidence: np.ndarr
     if ground is not None:
         below = slice(y1, h)
         out[below] = ground[0] * xs + ground[1] * rows[below, None] + ground[2]
+        if config.street.enabled and is_street(ground, rig, config.street):
+            # the edge values may come from SGBM's band too: they are read per row, not fitted
+            measured = np.isfinite(d) & (c > 0)
+            sides = street_sides(d, measured, ground, rig, config.street)
+            out = np.where(np.isfinite(sides), sides, out)
+            if config.street.down_to_ground:
+                out[below] = np.fmax(out[below], _bottom_profile(d, measured, sides, rig, config.street)[None, :])
     return np.maximum(out, 0).astype(np.float32)
+
+
+def street_scene(centre: np.ndarray, confidence: np.ndarray | None, rig: TeleWideRig,
+                 config: PlaneConfig = PlaneConfig()) -> bool:
+    """Whether a centre estimate shows a street: the tele FOV's bottom rows hold a ground plane
+    (:func:`ground_plane`) whose horizon lies where :class:`StreetConfig` expects a street's
+    (:func:`is_street`). Rooms and close-ups do not pass (on the real split: no Middlebury room does, and
+    every KITTI frame whose FOV shows its road does)."""
+    d, c = _check_centre(centre, confidence, rig)
+    ground = ground_plane(d, np.isfinite(d) & (c > 0) & rig.tele_mask(), rig, config)
+    return ground is not None and is_street(ground, rig, config.street)
+
+
+def _vanishing_column(rig: TeleWideRig) -> float:
+    x0, _, x1, _ = rig.tele_rect
+    return (x0 + x1 - 1) / 2.0
+
+
+def is_street(ground: np.ndarray, rig: TeleWideRig, config: StreetConfig) -> bool:
+    """Whether a ground plane (a, b, c) has its horizon, the row where it reaches zero disparity at the
+    vanishing column, inside ``config.horizon`` of the image height: a camera looking along a ground
+    that reaches far away."""
+    a, b, c = ground
+    horizon = -(a * _vanishing_column(rig) + c) / b  # ground_plane returns b > 0 only
+    h = rig.wide_hw[0]
+    return bool(config.horizon[0] * h <= horizon <= config.horizon[1] * h)
+
+
+def _edge_of_rows(d: np.ndarray, valid: np.ndarray, k: int) -> tuple[np.ndarray, np.ndarray]:
+    """Per row, the median value and the median column of the first ``k`` valid pixels from the left
+    (NaN for rows with fewer than ``ceil(k / 2)`` of them)."""
+    rank = np.cumsum(valid, axis=1)
+    rows, cols = np.nonzero(valid & (rank <= k))
+    # the first k per row gathered into an (H, k) table: the medians then run over k columns, not W
+    values, columns = np.full((d.shape[0], k), np.nan, np.float32), np.full((d.shape[0], k), np.nan, np.float32)
+    values[rows, rank[rows, cols] - 1] = d[rows, cols]
+    columns[rows, rank[rows, cols] - 1] = cols
+    ok = np.isfinite(values).sum(axis=1) >= (k + 1) // 2
+    value = np.full(d.shape[0], np.nan, np.float32)
+    column = np.full(d.shape[0], np.nan, np.float32)
+    if ok.any():
+        value[ok] = np.nanmedian(values[ok], axis=1)
+        column[ok] = np.nanmedian(columns[ok], axis=1)
+    return value, column
+
+
+def _bottom_profile(d: np.ndarray, valid: np.ndarray, sides: np.ndarray, rig: TeleWideRig,
+                    config: StreetConfig) -> np.ndarray:
+    """Per column, what stands at the bottom of the tele FOV's rows: the median of the column's lowest
+    ``edge_matches`` matches inside the FOV, and the street sides' value in the FOV's last row beside it.
+    Below the FOV, an upright object keeps that disparity until the ground comes nearer (the max of the
+    two), which for the road itself is at once."""
+    x0, y0, x1, y1 = rig.tele_rect
+    profile = sides[y1 - 1].copy()
+    fov = (valid & rig.tele_mask())[y0:y1, x0:x1]
+    # the columns' lowest matches are the first ones of the transposed, upside-down FOV
+    value, _ = _edge_of_rows(d[y0:y1, x0:x1][::-1].T, fov[::-1].T, config.edge_matches)
+    profile[x0:x1] = value
+    return profile
+
+
+def street_sides(d: np.ndarray, valid: np.ndarray, ground: np.ndarray, rig: TeleWideRig,
+                 config: StreetConfig) -> np.ndarray:
+    """The continuation of the tele FOV's rows left and right of it in a street scene (:class:`StreetConfig`).
+
+    Args:
+        d: (H, W) centre disparity, wide px; valid: (H, W) bool, the measured pixels (the FOV's and the
+            band's); ground: the ground plane (a, b, c) of :func:`ground_plane`.
+    Returns:
+        float32 (H, W): the continued value left of the FOV's left edge and right of its right edge in the
+        FOV's rows, NaN elsewhere and in rows without enough matches near that edge.
+    """
+    h, w = d.shape
+    x0, y0, x1, y1 = rig.tele_rect
+    cx = _vanishing_column(rig)
+    xs = np.arange(w, dtype=np.float32)[None, :]
+    out = np.full((h, w), np.nan, np.float32)
+    rows = np.arange(y0, y1)
+    left_value, left_col = _edge_of_rows(d[y0:y1], valid[y0:y1] & rig.tele_mask()[y0:y1], config.edge_matches)
+    right_value, right_col = _edge_of_rows(d[y0:y1, ::-1], valid[y0:y1, ::-1], config.edge_matches)
+    right_col = w - 1 - right_col
+    for value, col, side in ((left_value, left_col, xs < x0), (right_value, right_col, xs >= x1)):
+        e, xe = value[:, None], col[:, None]
+        ground_at_edge = ground[0] * xe + ground[1] * rows[:, None] + ground[2]
+        road = (ground_at_edge > 0) & (e <= ground_at_edge + config.road_tol_px)
+        with np.errstate(invalid="ignore", divide="ignore"):
+            along = np.where(road, e, e * (xs - cx) / (xe - cx))
+        out[y0:y1] = np.where(side, along, out[y0:y1])
+    return out
 
 
 # -- geodesic fill -------------------------------------------------------------------------------------
@@ -550,7 +722,7 @@ def complete_surround(wide: np.ndarray, centre: np.ndarray, confidence: np.ndarr
 
     Valid centre pixels keep their value and confidence; every other pixel (the surround and the centre's
     holes) is filled by the method, fitted and seeded on the measured pixels only; then, when
-    ``config.centre_holes`` is 'row', the holes inside the tele FOV are replaced by :func:`fill_centre_holes`.
+    ``config.centre_holes`` is not 'method', the holes inside the tele FOV are replaced by :func:`fill_centre_holes`.
 
     Args:
         wide: (H, W, 3) uint8 RGB wide image, (H, W) = rig.wide_hw.
@@ -563,9 +735,9 @@ def complete_surround(wide: np.ndarray, centre: np.ndarray, confidence: np.ndarr
     _check_wide(wide, rig)
     d, c = _check_centre(centre, confidence, rig)
     out, conf = _complete_with_method(wide, d, c, rig, config)
-    if config.centre_holes == "row":
+    if config.centre_holes != "method":
         # after the method, which fits its planes and seeds its fill on measured values only
-        closed, closed_conf = fill_centre_holes(d, c, rig, config.decay_px)
+        closed, closed_conf = fill_centre_holes(d, c, rig, config.decay_px, config.centre_holes == "background")
         use = ~np.isfinite(d) & np.isfinite(closed)
         out, conf = np.where(use, closed, out), np.where(use, closed_conf, conf)
     return out.astype(np.float32), conf.astype(np.float32)

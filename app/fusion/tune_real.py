@@ -4,6 +4,8 @@ of ``../shared/realstereo`` (KITTI 2012 street frames and Middlebury rooms), by 
     python -m app tune real --root ../shared/realstereo            # the staged search on split "train"
     python -m app tune real --root ../shared/realstereo --measure  # today's defaults on split "val"
                                                                    # (--split train: on the train split)
+    python -m app tune real --root ../shared/realstereo --street   # round 8: street sides and the
+                                                                   # holes' fill, from today's defaults
 
 The objective is the mean of the per-kind D1-all (KITTI's pooled pixels outnumber Middlebury's seven to
 one, so a pooled D1 would tune for streets alone). The search is staged, as the synthetic one
@@ -28,6 +30,7 @@ from app.fusion.surround import (
     FgsFillConfig,
     GeodesicConfig,
     PlaneConfig,
+    StreetConfig,
     complete_surround,
 )
 from app.fusion.tune import Pair, best_of, grid, max_disparity
@@ -44,6 +47,10 @@ FGS_GRID = {"lam": (100.0, 1000.0), "sigma_color": (2.0, 8.0)}
 # Last stage: closing the tele FOV's holes by row before the method's fill changes what the geodesic fill
 # has left to do (only the seam), so its cut-off is searched again with it.
 HOLES_GRID = {"centre_holes": ("method", "row"), "cutoff_px": (6.0, 9.0, 12.0, 16.0, 25.0)}
+# Round 8 (tune_street): a street's sides and upright objects (StreetConfig), then the holes' fill again.
+STREET_GRID = {"enabled": (False, True), "down_to_ground": (False, True)}
+STREET_GRID_2 = {"edge_matches": (4, 8, 16), "road_tol_px": (1.0, 3.0, 6.0)}
+STREET_HOLES = ("row", "background")
 
 # The search starts from the round-5 defaults (chosen on synthetic data; docs/tuning.md), written out so a
 # rerun reproduces round 6 whatever today's defaults are.
@@ -53,7 +60,8 @@ START_SGBM = SgbmConfig(max_disparity_wide_px=184.0, block_size=9, p1_per_px=8, 
 START_COMPLETION = CompletionConfig(
     method="geodesic", centre_holes="method",
     planes=PlaneConfig(n_bands=8, quantile=1.0, vertical="plane", inlier_px=1.0, ransac_iters=64, behind_penalty=0.0,
-                       min_points=30, max_points=1000, ground_rows=0.0, ground_slope_x=True),
+                       min_points=30, max_points=1000, ground_rows=0.0, ground_slope_x=True,
+                       street=StreetConfig(enabled=False)),
     geodesic=GeodesicConfig(sigma_color=5.0, cutoff_px=400.0, scale=0.5, blur_px=1.0),
     fgs=FgsFillConfig(lam=1000.0, sigma_color=2.0, min_support=0.02), decay_px=50.0, plane_confidence=0.1)
 
@@ -157,6 +165,34 @@ def tune_real(root: str | Path, workers: int = 2) -> tuple[SgbmConfig, Completio
         scorer.close()
     print(f"\nwinner SGBM: {sgbm}\nwinner completion: {completion}\ntotal {time.perf_counter() - t0:.0f} s")
     return sgbm, completion
+
+
+def tune_street(root: str | Path, workers: int = 2) -> CompletionConfig:
+    """Round 8 on the train split, from today's defaults: street sides on or off, with or without upright
+    objects continued down to the ground; their edge and road settings; then how the tele FOV's holes are
+    closed (the nearer or the farther row neighbour). Prints every stage's table and the winner."""
+    t0 = time.perf_counter()
+    pairs = realstereo_pairs(root, "train")
+    scorer = RealScorer(pairs, workers)
+    sgbm, completion = SgbmConfig(), CompletionConfig()
+    try:
+        def with_street(street: StreetConfig) -> dict:
+            return scorer.objective(sgbm, dataclasses.replace(
+                completion, planes=dataclasses.replace(completion.planes, street=street)))
+
+        street, _ = best_of(grid(completion.planes.street, STREET_GRID), with_street, "d1_all", list(STREET_GRID),
+                            "street sides")
+        street, _ = best_of(grid(street, STREET_GRID_2), with_street, "d1_all", list(STREET_GRID_2),
+                            "street sides: edge matches and road tolerance")
+        completion = dataclasses.replace(completion, planes=dataclasses.replace(completion.planes, street=street))
+        holes = [dataclasses.replace(completion, centre_holes=h) for h in STREET_HOLES]
+        completion, _ = best_of(holes, lambda c: scorer.objective(sgbm, c), "d1_all", ["centre_holes"],
+                                "the tele FOV's holes: nearer or farther row neighbour")
+        _print_per_kind("winner", scorer.objective(sgbm, completion))
+    finally:
+        scorer.close()
+    print(f"\nwinner completion: {completion}\ntotal {time.perf_counter() - t0:.0f} s")
+    return completion
 
 
 def measure_real(root: str | Path, split: str = "val", workers: int = 2) -> None:

@@ -11,12 +11,15 @@ class StereoSource(str, Enum):
     classical = "classical"  # OpenCV StereoSGBM at tele resolution, T convention
 
 
-# The mode a request gets when it names none: `full`, which has the lowest mean of KITTI's and Middlebury's
-# D1 on the real validation split (README, accuracy: it wins on streets and loses to `prop` on rooms), when
-# its models are loaded; otherwise `prop`, which needs no trained model with stereo=classical and beats row
-# fill on both kinds of real scene.
-DEFAULT_MODE = "full"
+# The mode a request gets when it names none: `auto`, which answers a street scene with `full` (the shipped
+# networks are trained for streets) and every other scene with `prop`; it has the lowest mean of KITTI's and
+# Middlebury's D1 on the real validation split (README, accuracy), when full's models are loaded. Otherwise
+# `prop`, which needs no trained model with stereo=classical and beats row fill on both kinds of real scene.
+DEFAULT_MODE = "auto"
 FALLBACK_MODE = "prop"
+# What `auto` runs: in a street scene (app.fusion.surround.street_scene), and elsewhere.
+AUTO_STREET_MODE = "full"
+AUTO_OTHER_MODE = "prop"
 
 # Model names as they appear in model_store/ and in the X-Models header.
 MT_TW_SMNET = "mt-tw-smnet"
@@ -44,13 +47,15 @@ FUSION_MODES: dict[str, FusionMode] = {m.name: m for m in (
     FusionMode("side", "Single-image estimate of the wide image (MT-TW-SMNet's SIDE branch; the tele "
                "image is not used).", "SHG-SIDENet, Table I", (MT_TW_SMNET,), (MT_TW_SMNET,)),
     FusionMode("ds", "Decision selection: the stereo estimate where it is measured (the tele FOV; with "
-               "SGBM also the band right of it, and SGBM's holes closed by their row's nearest match), "
+               "SGBM also the band right of it, and SGBM's holes closed by the farther of their row's two "
+               "nearest matches, the background an occlusion belongs to), "
                "the single-image estimate elsewhere.", "Decision selection (Sec. V-C)", (MT_TW_SMNET,), (MT_TW_SMNET,)),
     FusionMode("ds_fgs", "ds, then the Fast Global Smoother guided by the wide image replaces a strip "
                "around the tele border.", "DS + FGS, Table V", (MT_TW_SMNET,), (MT_TW_SMNET,)),
     FusionMode("prop", "The stereo estimate where it is measured and a classical completion elsewhere: "
-               "background planes per band plus an edge-aware geodesic fill. Needs no trained model "
-               "with stereo=classical.", "none (ours; a classical baseline)", (MT_TW_SMNET,), ()),
+               "background planes per band, a ground plane below the tele FOV and an edge-aware geodesic fill; in a "
+               "street scene the FOV's rows continue sideways along the road and the street's walls, and "
+               "upright objects continue down to the ground. Needs no trained model with stereo=classical.", "none (ours; a classical baseline)", (MT_TW_SMNET,), ()),
     FusionMode("rgbd", "RGBD-SHG-SIDENet fed with sparse samples (20 %) of the stereo estimate in the "
                "tele FOV.", "RGBD-SHG-SIDENet(MT), Table IV", (MT_TW_SMNET, RGBD_SIDENET), (RGBD_SIDENET,)),
     FusionMode("rgbd_ds", "rgbd, with the stereo estimate kept where it is measured (as in ds).",
@@ -60,5 +65,10 @@ FUSION_MODES: dict[str, FusionMode] = {m.name: m for m in (
                (MT_TW_SMNET, RGBD_SIDENET, SHG_FUSION), (RGBD_SIDENET, SHG_FUSION)),
     FusionMode("full", "shg, then decision selection with the stereo estimate where it is measured (as "
                "in ds): the paper's best pipeline.", "MT-TW Fusion: + SHG + DS, Table VI",
+               (MT_TW_SMNET, RGBD_SIDENET, SHG_FUSION), (RGBD_SIDENET, SHG_FUSION)),
+    FusionMode("auto", "The default: full in a street scene (the ground plane in the tele FOV's bottom rows "
+               "reaches its horizon inside the picture), prop in every other scene (rooms, close-ups), where "
+               "the shipped networks, trained for streets, do worse than the classical completion. The "
+               "answer names the mode that ran.", "none (ours: MT-TW Fusion on streets, prop elsewhere)",
                (MT_TW_SMNET, RGBD_SIDENET, SHG_FUSION), (RGBD_SIDENET, SHG_FUSION)),
 )}

@@ -14,16 +14,28 @@ from functools import cached_property
 
 import numpy as np
 
-from app.dataclass_io import config_from_dict
 from app.errors import InvalidInput, ModelIntegrityError
 from app.fusion.classical_stereo import SgbmConfig, classical_stereo, stereo_region
 from app.fusion.decision import Source, decision_select
 from app.fusion.seam import SeamConfig, smooth_seam
 from app.fusion.sparse import sample_sparse
-from app.fusion.surround import CompletionConfig, complete_surround, fill_centre_holes
+from app.fusion.surround import (
+    CompletionConfig,
+    complete_surround,
+    completion_from_record,
+    fill_centre_holes,
+    street_scene,
+)
 from app.geometry import TeleWideRig
 from app.inference.availability import ModeAvailability
-from app.inference.modes import MT_TW_SMNET, RGBD_SIDENET, SHG_FUSION, StereoSource
+from app.inference.modes import (
+    AUTO_OTHER_MODE,
+    AUTO_STREET_MODE,
+    MT_TW_SMNET,
+    RGBD_SIDENET,
+    SHG_FUSION,
+    StereoSource,
+)
 from app.inference.predictor import MapEstimate
 from app.inference.registry import ModelRegistry
 
@@ -76,9 +88,10 @@ class Pipeline(ModeAvailability):
         self.check(request.mode, request.stereo)
         run = _Run(self, request)
         t0 = time.perf_counter()
-        est = run.mode_output(request.mode)
+        mode = run.resolved_mode(request.mode)
+        est = run.mode_output(mode)
         run.timings_ms["pipeline"] = (time.perf_counter() - t0) * 1000
-        return PipelineResult(est.disparity, est.confidence, request.mode, StereoSource(request.stereo),
+        return PipelineResult(est.disparity, est.confidence, mode, StereoSource(request.stereo),
                               tuple(run.models_used), dict(run.timings_ms))
 
     # Two runs reach every stage a request can use: the classical stereo, the completion and both fusion
@@ -173,14 +186,16 @@ class _Run:
     @cached_property
     def decision_centre(self) -> MapEstimate:
         """What decision selection keeps inside the tele FOV: the stereo estimate, with SGBM's holes closed
-        by the nearest match in their row (as ``prop`` closes them). Most holes are occlusions beside a
-        near object and the strip along the FOV's left edge whose match leaves the tele image; on the real
+        by a match in their row as ``prop`` closes them (``centre_holes``: by default the farther of the two
+        neighbours, since an occluded pixel belongs to the surface behind). Most holes are occlusions beside
+        a near object and the strip along the FOV's left edge whose match leaves the tele image; on the real
         validation split the row closes them better than the networks do (D1 on KITTI's holes 37.2 %
         against SHG-Fusion's 42.0 %, Middlebury 29.4 against 30.1 %). The learned stereo has no holes."""
         if self.learned:
             return self.centre
         disp, conf = self._timed("completion", lambda: fill_centre_holes(
-            self.centre.disparity, self.centre.confidence, self.rig, self.p.surround.decay_px))
+            self.centre.disparity, self.centre.confidence, self.rig, self.p.surround.decay_px,
+            background=self.p.surround.centre_holes == "background"))
         return MapEstimate(disp, conf)
 
     @cached_property
@@ -198,7 +213,7 @@ class _Run:
         """The classical completion with the settings a model was trained with (its manifest's
         ``prior_completion``), or the pipeline's own when it records none."""
         stored = pred.manifest.preprocessing.prior_completion
-        return self.completion_with(config_from_dict(CompletionConfig, stored) if stored else self.p.surround)
+        return self.completion_with(completion_from_record(stored) if stored else self.p.surround)
 
     def completion_with(self, config: CompletionConfig) -> MapEstimate:
         """The classical completion with other settings than the pipeline's (memoised per settings)."""
@@ -226,7 +241,19 @@ class _Run:
         dense = self.stereo if self.learned else self.completion_for(pred)
         return self._timed(SHG_FUSION, lambda: pred.fuse(self.rgbd.disparity, dense.disparity, self.req.wide))
 
+    @cached_property
+    def street(self) -> bool:
+        """Whether the stereo estimate shows a street scene (:func:`street_scene`)."""
+        return self._timed("completion", lambda: street_scene(self.centre.disparity, self.centre.confidence,
+                                                              self.rig, self.p.surround.planes))
+
     # -- modes ------------------------------------------------------------------------------------
+    def resolved_mode(self, mode: str) -> str:
+        """The mode that answers a request for ``mode``: ``auto`` chooses by the scene, any other is itself."""
+        if mode != "auto":
+            return mode
+        return AUTO_STREET_MODE if self.street else AUTO_OTHER_MODE
+
     def mode_output(self, mode: str) -> MapEstimate:
         rig = self.rig
         if mode == "sm":
@@ -249,4 +276,6 @@ class _Run:
             return self.shg
         if mode == "full":
             return _select(self.decision_centre, self.shg, rig, self.stereo_region)
+        if mode == "auto":
+            return self.mode_output(self.resolved_mode(mode))
         raise InvalidInput(f"unknown mode {mode!r}")

@@ -98,6 +98,9 @@ class TrainConfig:
     # what validation scores: the network's 'output' over the whole image, or the 'decision' the pipeline
     # makes from it (SGBM where it matched inside the tele FOV, the output elsewhere: rgbd_ds and full)
     validate_as: str = "output"
+    # which validation D1 chooses the exported checkpoint: "mean" over the kinds, or one kind's (e.g.
+    # "kitti" for a model that serves street scenes only)
+    select_on: str = "mean"
     # parameter-name prefixes that keep their initial weights (e.g. "features.encoder": an ImageNet encoder
     # fine-tuned on a few hundred real frames forgets what made it general); their BatchNorm statistics
     # stay frozen too

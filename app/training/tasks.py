@@ -13,8 +13,7 @@ import numpy as np
 import torch
 from torch import Tensor
 
-from app.dataclass_io import config_from_dict
-from app.fusion.surround import CompletionConfig, complete_surround
+from app.fusion.surround import complete_surround, completion_from_record
 from app.geometry import TeleWideRig
 from app.nets.outputs import NetOutput
 from app.training.config import TrainConfig
@@ -98,7 +97,7 @@ class FusionTask(Task):
 
     def __init__(self, cfg: TrainConfig, net: torch.nn.Module, upstream: dict[str, torch.nn.Module] | None = None):
         super().__init__(cfg, net, upstream)
-        self.completion = config_from_dict(CompletionConfig, check_cache_config(Path(cfg.data.cache_dir))["completion"])
+        self.completion = completion_from_record(check_cache_config(Path(cfg.data.cache_dir))["completion"])
 
     def _source(self, generator: torch.Generator) -> str:
         if self.cfg.stereo_source != "mixed":

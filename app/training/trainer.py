@@ -248,9 +248,10 @@ def validate(task, data: PreparedDataset, device: torch.device, seed: int,
     the photo (it made a native 160x384 validation read 15 points better than the same model measured
     through the pipeline)."""
     task.net.eval()
-    # the cached completion closes the tele FOV's holes by row when its settings say so (centre_holes: row)
+    # the cached completion closes the tele FOV's holes by row when its settings say so (centre_holes: row
+    # or background, the pipeline's decision closing them as its completion does)
     row_closed = (validate_as == "decision"
-                  and check_cache_config(data.cache_dir)["completion"].get("centre_holes") == "row")
+                  and check_cache_config(data.cache_dir)["completion"].get("centre_holes") in ("row", "background"))
     counts: dict[str, np.ndarray] = {}  # kind -> [wrong, wrong_prior, err_sum, total]
     gen = torch.Generator().manual_seed(seed)
     for i in range(len(data)):
@@ -309,7 +310,10 @@ def data_provenance(cfg: TrainConfig, train_data: PreparedDataset) -> dict:
     from app.training.realstereo import split_scenes, weights_licence
 
     scenes = split_scenes(cfg.data.root, "train")
-    return {"training": {"scenes": [s.name for s in scenes],
+    # a kind repeated 0 times is not trained on; the licence keeps every kind of the split, since a run that
+    # leaves one out is a fine-tune of a model that saw it (its card names its own scenes)
+    trained = [s for s in scenes if cfg.data.kind_repeat.get(s.kind, 1) > 0]
+    return {"training": {"scenes": [s.name for s in trained],
                          "validation_scenes": [s.name for s in split_scenes(cfg.data.root, "val")]},
             "licence": weights_licence({s.kind for s in scenes})}
 
@@ -370,7 +374,7 @@ def train(cfg: TrainConfig, resume: bool = False, max_minutes: float | None = No
         net.load_state_dict(state["model"])
         opt.load_state_dict(state["optim"])
         step, best, elapsed = int(state["step"]), json.loads(state["best"]), float(state["elapsed_s"])
-        print(f"resumed {run} at step {step} (best val D1 {best['val_d1']:.4f})")
+        print(f"resumed {run} at step {step} (best val D1 {best.get('val_d1', float('inf')):.4f})")
 
     log_path = run / "log.csv"
     new_log = not log_path.exists() or not resume
@@ -402,6 +406,7 @@ def train(cfg: TrainConfig, resume: bool = False, max_minutes: float | None = No
                    metrics={k: round(v, 4) for k, v in metrics.items()}, licence=provenance["licence"])
 
     t_start = time.time() - elapsed
+    key = "val_d1" if cfg.select_on == "mean" else f"val_d1_{cfg.select_on}"
     if cfg.init_from and step == 0:  # the starting point is a candidate: fine-tuning may only make it worse
         val = validate(task, val_data, device, cfg.seed, cfg.validate_as)
         print("step 0 (the fine-tuning start): " + ", ".join(f"{k} {v:.4f}" for k, v in val.items()))
@@ -429,7 +434,9 @@ def train(cfg: TrainConfig, resume: bool = False, max_minutes: float | None = No
         if step % cfg.val_every == 0 or step == cfg.steps:
             val = validate(task, val_data, device, cfg.seed, cfg.validate_as)
             tqdm.write(f"step {step}: " + ", ".join(f"{k} {v:.4f}" for k, v in val.items()))
-            if val["val_d1"] < best["val_d1"]:
+            if key not in val:
+                raise ValueError(f"select_on {cfg.select_on!r}: validation has no {key} (it has {sorted(val)})")
+            if val[key] < best.get(key, float("inf")):
                 best = dict(val, step=step)
                 export(val)
             bar.set_postfix(loss=f"{np.mean(running):.3f}", val_d1=f"{val['val_d1']:.4f}",
@@ -447,5 +454,5 @@ def train(cfg: TrainConfig, resume: bool = False, max_minutes: float | None = No
     save_checkpoint()
     bar.close()
     log_f.close()
-    print(f"best val D1 {best['val_d1']:.4f} at step {best.get('step')}; checkpoint {ckpt}")
+    print(f"best {key} {best.get(key, float('inf')):.4f} at step {best.get('step')}; checkpoint {ckpt}")
     return ckpt

@@ -17,7 +17,7 @@ async def test_fusion_modes_with_every_model(tiny):
     r = await tiny.get("/v1/fusion-modes")
     assert r.status_code == 200
     body = r.json()
-    assert body["default"] == "full"  # every model is loaded
+    assert body["default"] == "auto"  # every model is loaded
     assert [m["name"] for m in body["modes"]] == list(FUSION_MODES)
     for m in body["modes"]:
         fm = FUSION_MODES[m["name"]]

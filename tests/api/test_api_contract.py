@@ -84,7 +84,7 @@ def test_settings_defaults_serve_the_shipped_store():
 
     s = Settings()
     assert s.model_store == Path(__file__).resolve().parents[2] / "model_store"
-    assert s.default_mode == "full" and s.default_stereo == "classical" and s.start_method == "spawn"
+    assert s.default_mode == "auto" and s.default_stereo == "classical" and s.start_method == "spawn"
 
 
 def test_threads_follow_the_cpus_the_process_has(monkeypatch):

@@ -11,7 +11,7 @@ import numpy as np
 import pytest
 
 from app.formats import decode_kitti_png, decode_pfm
-from app.inference.modes import FUSION_MODES, StereoSource
+from app.inference.modes import AUTO_OTHER_MODE, FUSION_MODES, StereoSource
 from conftest import running_app
 from helpers import assert_problem, files
 
@@ -28,14 +28,16 @@ def npy(body: bytes) -> np.ndarray:
 async def test_every_mode_with_both_stereo_sources(tiny, pair, mode, stereo):
     r = await tiny.post(f"/v1/disparity?mode={mode}&stereo={stereo}&format=npy", files=files(pair))
     assert r.status_code == 200, r.text
-    assert r.headers["x-fusion-mode"] == mode
+    # auto answers with the mode it chose: the rendered plane is no street, so prop
+    ran = AUTO_OTHER_MODE if mode == "auto" else mode
+    assert r.headers["x-fusion-mode"] == ran
     assert r.headers["x-stereo-source"] == stereo
     d = npy(r.content)
     assert d.shape == pair.wide.shape[:2] and d.dtype == np.float32
     valid = np.isfinite(d)
     assert valid.any()
     assert (d[valid] >= 0).all()
-    needed = set(FUSION_MODES[mode].models(StereoSource(stereo)))
+    needed = set(FUSION_MODES[ran].models(StereoSource(stereo)))
     used = {tag.split("@")[0] for tag in r.headers["x-models"].split(",") if tag}
     assert used == needed, (used, needed)
     assert all(tag.endswith("@0.0.0-test") for tag in r.headers["x-models"].split(",") if tag)

@@ -5,6 +5,7 @@ import dataclasses
 import numpy as np
 import pytest
 
+from app.dataclass_io import config_to_dict
 from app.errors import InvalidInput
 from app.evaluation import evaluate_map
 from app.fusion.classical_stereo import SgbmConfig, classical_stereo
@@ -12,10 +13,14 @@ from app.fusion.surround import (
     METHODS,
     CompletionConfig,
     PlaneConfig,
+    StreetConfig,
     background_planes,
     complete_surround,
+    completion_from_record,
     fit_plane_robust,
     geodesic_fill,
+    ground_plane,
+    is_street,
     row_fill,
 )
 from app.geometry import TeleWideRig
@@ -157,8 +162,6 @@ def test_ground_plane_continues_the_road_below_the_tele_fov():
 def test_ground_plane_is_refused_when_the_bottom_recedes():
     rig, truth, centre = _street_centre()
     flipped = centre[::-1].copy()  # disparity now falls toward the bottom: a ceiling, not a ground
-    from app.fusion.surround import ground_plane
-
     valid = np.isfinite(flipped)
     assert ground_plane(flipped, valid, rig, PlaneConfig(ground_rows=0.3)) is None
     assert ground_plane(centre, np.isfinite(centre), rig, PlaneConfig(ground_rows=0.0)) is None
@@ -174,3 +177,86 @@ def test_line_fit_without_horizontal_slope():
     d[:60] += 25.0  # 20 % outliers: a car on the road
     a, b, c = fit_plane_robust(x, y, d, inlier_px=1.0, iters=64, slope_x=False)
     assert (a, round(b, 4), round(c, 3)) == (0.0, 0.3, 2.0)
+
+
+# -- street sides --------------------------------------------------------------------------------------
+
+def _corridor(hw=(120, 320)):
+    """A street seen along its axis, with exact disparity: a far backdrop (d = 1), a level road with its
+    horizon at row 60 (d = 0.4 (y - 60)) and two walls along the street (d = 0.08 and 0.07 times the
+    distance from the vanishing column); the nearest surface is seen. The centre is the truth inside the
+    tele FOV (rows 30-90, columns 80-240) and nothing outside."""
+    rig = TeleWideRig.centred(hw, zoom=2.0)
+    x0, _, x1, _ = rig.tele_rect
+    cx = (x0 + x1 - 1) / 2.0
+    ys, xs = np.mgrid[:hw[0], :hw[1]].astype(np.float32)
+    road = 0.4 * (ys - 60)
+    walls = np.where(xs < cx, 0.08 * (cx - xs), 0.07 * (xs - cx))
+    truth = np.maximum.reduce([np.ones_like(ys), road, walls]).astype(np.float32)
+    is_road = road >= np.maximum(walls, 1)
+    return rig, truth, is_road, np.where(rig.tele_mask(), truth, np.nan).astype(np.float32)
+
+
+def _street_planes(street: StreetConfig) -> PlaneConfig:
+    return PlaneConfig(street=street)
+
+
+def test_street_sides_continue_walls_along_the_street_and_the_road_along_its_rows():
+    rig, truth, is_road, centre = _corridor()
+    x0, y0, x1, y1 = rig.tele_rect
+    on = background_planes(centre, rig, config=_street_planes(StreetConfig()))
+    off = background_planes(centre, rig, config=_street_planes(StreetConfig(enabled=False)))
+    sides = np.zeros(truth.shape, bool)
+    sides[y0:y1, :x0] = sides[y0:y1, x1:] = True
+    # rows whose FOV edge shows a wall (nearer than the road by more than road_tol_px): the wall continues;
+    # rows whose edge is the road: the road's value
+    road_plane = 0.4 * (np.arange(truth.shape[0], dtype=np.float32)[:, None] - 60)
+    edge_is_wall, edge_is_road = np.zeros(truth.shape, bool), np.zeros(truth.shape, bool)
+    for cols, edge in ((slice(None, x0), x0 + 3), (slice(x1, None), x1 - 4)):
+        edge_is_wall[:, cols] = truth[:, edge:edge + 1] > road_plane + StreetConfig().road_tol_px
+        edge_is_road[:, cols] = is_road[:, edge:edge + 1]
+    wall, road = sides & edge_is_wall, sides & edge_is_road & is_road
+    assert wall.sum() > 5000 and road.sum() > 500
+    assert np.abs(on[wall] - truth[wall]).max() < 0.6
+    assert np.abs(on[road] - truth[road]).max() < 1e-3
+    assert np.abs(off[wall] - truth[wall]).mean() > 5 * np.abs(on[wall] - truth[wall]).mean() + 2
+
+
+def test_upright_surfaces_continue_down_to_the_ground():
+    rig, truth, is_road, centre = _corridor()
+    x0, y0, x1, y1 = rig.tele_rect
+    # a car in the FOV's last rows (d = 16: it stands on the road where the road reaches 16, row 100)
+    car = (slice(80, 120), slice(120, 160))
+    truth[car] = np.maximum(truth[car], 16.0)
+    truth[y1:100, 120:160] = np.maximum(truth[y1:100, 120:160], 16.0)
+    centre = np.where(rig.tele_mask(), truth, np.nan).astype(np.float32)
+    down = background_planes(centre, rig, config=_street_planes(StreetConfig()))
+    ground_only = background_planes(centre, rig, config=_street_planes(StreetConfig(down_to_ground=False)))
+    below_car = (slice(y1, 100), slice(124, 156))
+    np.testing.assert_allclose(down[below_car], 16.0, atol=1e-3)
+    assert np.abs(ground_only[below_car] - 16.0).mean() > 1.5  # the road alone: 12 to 15.6
+    road_below = (slice(100, 120), slice(124, 156))  # in front of the car's base: the road again
+    np.testing.assert_allclose(down[road_below], truth[road_below], atol=0.05)
+
+
+def test_street_sides_leave_a_room_unchanged():
+    """A floor that recedes toward a horizon far above the image (a room, a close-up): not a street."""
+    hw = (120, 320)
+    rig = TeleWideRig.centred(hw, zoom=2.0)
+    ys = np.mgrid[:hw[0], :hw[1]][0].astype(np.float32)
+    centre = np.where(rig.tele_mask(), 30.0 + 0.2 * ys, np.nan).astype(np.float32)
+    a, b, c = ground_plane(centre, np.isfinite(centre), rig, PlaneConfig())
+    assert not is_street((a, b, c), rig, StreetConfig())
+    on = complete_surround(np.zeros(hw + (3,), np.uint8), centre, None, rig)
+    off = complete_surround(np.zeros(hw + (3,), np.uint8), centre, None, rig,
+                            CompletionConfig(planes=_street_planes(StreetConfig(enabled=False))))
+    np.testing.assert_array_equal(on[0], off[0])
+
+
+def test_completion_records_without_street_sides_read_as_made_without_them():
+    old = config_to_dict(CompletionConfig())
+    del old["planes"]["street"]
+    assert completion_from_record(old).planes.street.enabled is False
+    assert completion_from_record(config_to_dict(CompletionConfig())) == CompletionConfig()
+    with pytest.raises(InvalidInput):
+        StreetConfig(horizon=(0.8, 0.2))

@@ -6,7 +6,7 @@ import pytest
 from app.errors import InvalidInput, ModelUnavailable
 from app.fusion.classical_stereo import stereo_region
 from app.geometry import TeleWideRig
-from app.inference.modes import FUSION_MODES, MT_TW_SMNET, StereoSource
+from app.inference.modes import AUTO_OTHER_MODE, AUTO_STREET_MODE, FUSION_MODES, MT_TW_SMNET, StereoSource
 from app.inference.pipeline import Pipeline, PipelineRequest
 from app.inference.registry import ModelRegistry
 
@@ -29,14 +29,17 @@ def test_every_mode_gives_a_full_size_map(pipeline, request_of, pair, mode, ster
     H, W = pair.wide.shape[:2]
     assert res.disparity.shape == (H, W) and res.disparity.dtype == np.float32
     assert res.confidence.shape == (H, W) and np.nanmin(res.confidence) >= 0 and np.nanmax(res.confidence) <= 1
-    assert res.mode == mode and res.stereo == StereoSource(stereo)
+    # auto answers with the mode it chose for the scene, and names it
+    ran = res.mode if mode == "auto" else mode
+    assert res.mode == ran and res.stereo == StereoSource(stereo)
+    assert mode != "auto" or ran in (AUTO_STREET_MODE, AUTO_OTHER_MODE)
     rig = request_of(mode, stereo).rig
     if mode == "sm" and stereo == "classical":
         # SGBM alone: nothing outside the tele FOV and the band right of it that the tele sees
         assert np.isnan(res.disparity[~stereo_region(pipeline.classical, rig)]).all()
     else:
         assert np.isfinite(res.disparity).mean() > 0.95
-    expected = set(FUSION_MODES[mode].models(StereoSource(stereo)))
+    expected = set(FUSION_MODES[ran].models(StereoSource(stereo)))
     assert {t.split("@")[0] for t in res.models} == expected
 
 
@@ -181,6 +184,42 @@ def test_a_prior_channel_gets_the_completion_settings_it_was_trained_with(tiny_s
     assert seen == [CompletionConfig()]
 
 
-def test_default_mode_is_full_when_its_models_load(pipeline):
-    assert pipeline.default_mode() == "full"
+def test_default_mode_is_auto_when_its_models_load(pipeline):
+    assert pipeline.default_mode() == "auto"
     assert pipeline.default_mode("sm") == "sm"
+
+
+def _street_pair(hw=(120, 384), zoom=2):
+    """A rendered street: a textured road whose disparity grows from 0 at its horizon (row 48, 40 % of the
+    height) toward the bottom, far structure (d = 1) above it. Returns (wide, tele, rig)."""
+    import cv2
+
+    rng = np.random.default_rng(3)
+    H, W = hw
+    h, w = H * zoom, W * zoom
+    tex = cv2.resize(rng.random((h // 3, w // 3)).astype(np.float32), (w, h), interpolation=cv2.INTER_CUBIC)
+    tex = (np.clip(tex, 0, 1) * 255).astype(np.uint8)
+    rows = np.arange(h, dtype=np.float32)[:, None] / zoom
+    disp = np.broadcast_to(np.maximum(1.0, 0.5 * (rows - 48.0)), (h, w)).astype(np.float32) * zoom
+    # the right view at tele resolution: right(x) = left(x + d)
+    mx = (np.arange(w, dtype=np.float32)[None, :] + disp).astype(np.float32)
+    my = np.broadcast_to(np.arange(h, dtype=np.float32)[:, None], (h, w)).astype(np.float32)
+    right = cv2.remap(tex, mx, my, cv2.INTER_LINEAR, borderMode=cv2.BORDER_REFLECT)
+    rig = TeleWideRig.centred(hw, zoom=float(zoom))
+    x0, y0, x1, y1 = rig.tele_rect
+    wide = cv2.resize(tex, (W, H), interpolation=cv2.INTER_AREA)
+    tele = right[y0 * zoom:y1 * zoom, x0 * zoom:x1 * zoom]
+    return np.repeat(wide[..., None], 3, -1), np.ascontiguousarray(np.repeat(tele[..., None], 3, -1)), rig
+
+
+def test_auto_answers_a_street_with_full_and_another_scene_with_prop(pipeline, request_of):
+    wide, tele, rig = _street_pair()
+    street = pipeline.run(PipelineRequest(wide, tele, rig, "auto", StereoSource.classical))
+    full = pipeline.run(PipelineRequest(wide, tele, rig, "full", StereoSource.classical))
+    assert street.mode == "full" and street.models == full.models
+    np.testing.assert_array_equal(street.disparity, full.disparity)
+    # the shared test pair: fronto-parallel layers, no ground reaching a horizon
+    other = pipeline.run(request_of("auto", "classical"))
+    prop = pipeline.run(request_of("prop", "classical"))
+    assert other.mode == "prop" and other.models == ()
+    np.testing.assert_array_equal(other.disparity, prop.disparity)

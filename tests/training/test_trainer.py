@@ -171,6 +171,23 @@ def test_training_on_real_pairs_selects_by_kind(tmp_path, fake_realstereo):
     assert float(data.item(0)["wide_px"]) == pytest.approx(256 / 128)
 
 
+def test_a_run_for_one_kind_selects_on_it_and_records_only_the_scenes_it_saw(tmp_path, fake_realstereo, capsys):
+    """kind_repeat 0 leaves a kind out of training; select_on chooses the export by one kind's D1."""
+    import re
+
+    cfg = replace(_real_cfg(tmp_path, fake_realstereo, steps=6, kind_repeat={"middlebury": 0}), select_on="kitti")
+    train(cfg)
+    manifest = ModelRegistry.load(tmp_path / "store").get("rgbd-shg-sidenet").manifest
+    kitti = {int(step): float(d1) for step, d1 in
+             re.findall(r"step (\d+): .*?val_d1_kitti ([0-9.]+)", capsys.readouterr().out)}
+    assert len(kitti) == 3 and manifest.training["steps"] == min(kitti, key=kitti.get)
+    assert manifest.training["scenes"] and all(s.startswith("kitti") for s in manifest.training["scenes"])
+    assert any(s.startswith("middlebury") for s in manifest.training["validation_scenes"])
+    assert "non-commercial" in manifest.licence  # the fine-tuned start may have seen every kind
+    with pytest.raises(ValueError, match="select_on"):
+        train(replace(cfg, select_on="forest", run_dir=str(tmp_path / "run2"), store=str(tmp_path / "store2")))
+
+
 def test_mirror_and_jitter_augment_real_crops_consistently(tmp_path, fake_realstereo):
     """A mirrored crop mirrors every map and the tele rect with it; the jitter changes the image only."""
     cfg = _real_cfg(tmp_path, fake_realstereo, steps=1)
