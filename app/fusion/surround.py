@@ -522,8 +522,8 @@ def street_scene(centre: np.ndarray, confidence: np.ndarray | None, rig: TeleWid
                  config: PlaneConfig = PlaneConfig()) -> bool:
     """Whether a centre estimate shows a street: the tele FOV's bottom rows hold a ground plane
     (:func:`ground_plane`) whose horizon lies where :class:`StreetConfig` expects a street's
-    (:func:`is_street`). Rooms and close-ups do not pass (on the real split: no Middlebury room does, and
-    every KITTI frame whose FOV shows its road does)."""
+    (:func:`is_street`). Rooms and close-ups do not pass: on the real split no Middlebury room does, and 113
+    of the 124 KITTI train frames (28 of the 31 val frames) do."""
     d, c = _check_centre(centre, confidence, rig)
     ground = ground_plane(d, np.isfinite(d) & (c > 0) & rig.tele_mask(), rig, config)
     return ground is not None and is_street(ground, rig, config.street)

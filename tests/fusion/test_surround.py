@@ -223,8 +223,8 @@ def test_street_sides_continue_walls_along_the_street_and_the_road_along_its_row
 
 
 def test_upright_surfaces_continue_down_to_the_ground():
-    rig, truth, is_road, centre = _corridor()
-    x0, y0, x1, y1 = rig.tele_rect
+    rig, truth, _, _ = _corridor()
+    y1 = rig.tele_rect[3]
     # a car in the FOV's last rows (d = 16: it stands on the road where the road reaches 16, row 100)
     car = (slice(80, 120), slice(120, 160))
     truth[car] = np.maximum(truth[car], 16.0)
