@@ -276,6 +276,4 @@ class _Run:
             return self.shg
         if mode == "full":
             return _select(self.decision_centre, self.shg, rig, self.stereo_region)
-        if mode == "auto":
-            return self.mode_output(self.resolved_mode(mode))
         raise InvalidInput(f"unknown mode {mode!r}")

@@ -197,15 +197,11 @@ def _corridor(hw=(120, 320)):
     return rig, truth, is_road, np.where(rig.tele_mask(), truth, np.nan).astype(np.float32)
 
 
-def _street_planes(street: StreetConfig) -> PlaneConfig:
-    return PlaneConfig(street=street)
-
-
 def test_street_sides_continue_walls_along_the_street_and_the_road_along_its_rows():
     rig, truth, is_road, centre = _corridor()
     x0, y0, x1, y1 = rig.tele_rect
-    on = background_planes(centre, rig, config=_street_planes(StreetConfig()))
-    off = background_planes(centre, rig, config=_street_planes(StreetConfig(enabled=False)))
+    on = background_planes(centre, rig, config=PlaneConfig(street=StreetConfig()))
+    off = background_planes(centre, rig, config=PlaneConfig(street=StreetConfig(enabled=False)))
     sides = np.zeros(truth.shape, bool)
     sides[y0:y1, :x0] = sides[y0:y1, x1:] = True
     # rows whose FOV edge shows a wall (nearer than the road by more than road_tol_px): the wall continues;
@@ -230,8 +226,8 @@ def test_upright_surfaces_continue_down_to_the_ground():
     truth[car] = np.maximum(truth[car], 16.0)
     truth[y1:100, 120:160] = np.maximum(truth[y1:100, 120:160], 16.0)
     centre = np.where(rig.tele_mask(), truth, np.nan).astype(np.float32)
-    down = background_planes(centre, rig, config=_street_planes(StreetConfig()))
-    ground_only = background_planes(centre, rig, config=_street_planes(StreetConfig(down_to_ground=False)))
+    down = background_planes(centre, rig, config=PlaneConfig(street=StreetConfig()))
+    ground_only = background_planes(centre, rig, config=PlaneConfig(street=StreetConfig(down_to_ground=False)))
     below_car = (slice(y1, 100), slice(124, 156))
     np.testing.assert_allclose(down[below_car], 16.0, atol=1e-3)
     assert np.abs(ground_only[below_car] - 16.0).mean() > 1.5  # the road alone: 12 to 15.6
@@ -249,7 +245,7 @@ def test_street_sides_leave_a_room_unchanged():
     assert not is_street((a, b, c), rig, StreetConfig())
     on = complete_surround(np.zeros(hw + (3,), np.uint8), centre, None, rig)
     off = complete_surround(np.zeros(hw + (3,), np.uint8), centre, None, rig,
-                            CompletionConfig(planes=_street_planes(StreetConfig(enabled=False))))
+                            CompletionConfig(planes=PlaneConfig(street=StreetConfig(enabled=False))))
     np.testing.assert_array_equal(on[0], off[0])
 
 
