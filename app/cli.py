@@ -444,7 +444,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--measure", action="store_true", help="real: measure the defaults on a split")
     p.add_argument("--split", choices=("train", "val"), default="val", help="real --measure: which split")
     p.add_argument("--street", action="store_true",
-                   help="real: round 8 only, the street sides and the holes' fill from today's defaults")
+                   help="real: rounds 8-9 only, the street sides and the holes' fill from today's defaults")
     p.set_defaults(func=cmd_tune)
 
     p = sub.add_parser("demo-examples", help="write the demo page's example pairs (app/static/examples)")

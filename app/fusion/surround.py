@@ -27,6 +27,7 @@ from dataclasses import dataclass, field
 import cv2
 import numpy as np
 import scipy.sparse as sp
+from numpy.lib.stride_tricks import sliding_window_view
 from scipy.sparse.csgraph import dijkstra
 
 from app.dataclass_io import config_from_dict
@@ -67,6 +68,13 @@ class StreetConfig:
         down_to_ground: below the FOV, continue what stands in its last rows (a car, a wall) straight down
             until the ground plane comes nearer than it (an upright surface's disparity does not change
             with the row); else the rows below take the ground plane alone.
+        hidden_strip: continue the left side into the FOV too, over each row's pixels left of its first
+            match (:func:`street_strip`). The tele image does not see them: a wide pixel at x with
+            disparity d is seen at x - d, left of the tele's edge. They are the same street side as the
+            columns left of the FOV, so the same continuation holds; the row's neighbour holds it
+            constant instead.
+        smooth_rows: each row's continuation (its value at the FOV's edge and its slope) is the running
+            median over this fraction of the FOV's rows centred on it; 0 takes each row alone.
     """
 
     enabled: bool = True
@@ -74,9 +82,12 @@ class StreetConfig:
     road_tol_px: float = 3.0
     horizon: tuple[float, float] = (0.3, 0.7)
     down_to_ground: bool = True
+    hidden_strip: bool = True
+    smooth_rows: float = 0.2
 
     def __post_init__(self) -> None:
         if not (self.edge_matches >= 1 and self.road_tol_px >= 0 and len(self.horizon) == 2
+                and 0 <= self.smooth_rows <= 1
                 and 0 <= self.horizon[0] <= self.horizon[1] <= 1):
             raise InvalidInput(f"invalid street config {self}")
 
@@ -198,15 +209,21 @@ class CompletionConfig:
             raise InvalidInput(f"invalid completion config {self}")
 
 
+# StreetConfig fields added after street sides first shipped (RGBD-SHG-SIDENet and SHG-Fusion 0.6.0), with
+# the value that turns each off
+STREET_ADDED = {"hidden_strip": False, "smooth_rows": 0.0}
+
+
 def completion_from_record(record: dict) -> CompletionConfig:
     """The completion settings a model manifest or a training cache recorded.
 
     Records written before :class:`StreetConfig` existed hold no ``planes.street``; they were made without
     street sides, so those are off for them (the default would turn them on and feed such a model a prior
-    it never saw)."""
+    it never saw). Likewise a street field added later (``STREET_ADDED``) reads, where a record lacks it,
+    as the value that reproduces the street sides the record was made with."""
     planes = record.get("planes", {})
-    if "street" not in planes:
-        record = {**record, "planes": {**planes, "street": {"enabled": False}}}
+    street = {**STREET_ADDED, **planes.get("street", {"enabled": False})}
+    record = {**record, "planes": {**planes, "street": street}}
     return config_from_dict(CompletionConfig, record)
 
 
@@ -321,18 +338,21 @@ def row_fill(centre: np.ndarray, rig: TeleWideRig, confidence: np.ndarray | None
 
 
 def fill_centre_holes(centre: np.ndarray, confidence: np.ndarray, rig: TeleWideRig,
-                      decay_px: float = 50.0, background: bool = False) -> tuple[np.ndarray, np.ndarray]:
+                      decay_px: float = 50.0, background: bool = False,
+                      strip: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
     """Close the holes of a centre estimate inside the tele FOV with a valid value of their row.
 
     Most of SGBM's holes are occlusions beside a near object and the strip along the FOV's left edge whose
     match leaves the tele image; both are continued best by their row's neighbour (on the real train split
     this closes them better than the geodesic fill and the planes: KITTI D1-cen 6.15 against 6.89 %).
     ``background`` takes the farther of the two neighbours instead of the nearer one where a hole has
-    both: an occluded pixel belongs to the surface behind the object that hides it. Rows of the FOV with
-    no valid value are left NaN for the completion method.
+    both: an occluded pixel belongs to the surface behind the object that hides it. ``strip`` (from
+    :func:`street_strip`), where finite, replaces the row's neighbour over the strip left of the row's
+    first match. Rows of the FOV with no valid value are left NaN for the completion method.
 
     Args:
         centre: (H, W) disparity, wide px, NaN = no estimate; confidence: (H, W) in [0, 1].
+        strip: optional (H, W) values for the holes left of their row's first match, NaN = no value.
     Returns:
         (centre float32 (H, W) with the FOV's holes closed; confidence float32 (H, W): the source pixel's
          times exp(-distance / decay_px)).
@@ -344,8 +364,15 @@ def fill_centre_holes(centre: np.ndarray, confidence: np.ndarray, rig: TeleWideR
     rows = np.broadcast_to(np.arange(d.shape[0])[:, None], d.shape)
     src = np.where(reach, col, 0)
     out_d, out_c = centre.astype(np.float32).copy(), confidence.astype(np.float32).copy()
-    out_d[y0:y1, x0:x1] = np.where(reach, d[rows, src], np.nan)
-    out_c[y0:y1, x0:x1] = np.where(reach, confidence[y0:y1, x0:x1][rows, src] * np.exp(-dist / decay_px), 0)
+    filled = np.where(reach, d[rows, src], np.nan)
+    filled_c = np.where(reach, confidence[y0:y1, x0:x1][rows, src] * np.exp(-dist / decay_px), 0)
+    if strip is not None:
+        continued = strip[y0:y1, x0:x1]
+        # the holes with no valid pixel left of them in their row
+        hidden = ~np.logical_or.accumulate(np.isfinite(d), axis=1) & np.isfinite(continued)
+        filled = np.where(hidden, continued, filled)
+    out_d[y0:y1, x0:x1] = filled
+    out_c[y0:y1, x0:x1] = filled_c
     return out_d, out_c
 
 
@@ -512,21 +539,43 @@ def background_planes(centre: np.ndarray, rig: TeleWideRig, confidence: np.ndarr
             # the edge values may come from SGBM's band too: they are read per row, not fitted
             measured = np.isfinite(d) & (c > 0)
             sides = street_sides(d, measured, ground, rig, config.street)
-            out = np.where(np.isfinite(sides), sides, out)
+            out = np.where(np.isfinite(sides) & ~rig.tele_mask(), sides, out)
             if config.street.down_to_ground:
                 out[below] = np.fmax(out[below], _bottom_profile(d, measured, sides, rig, config.street)[None, :])
     return np.maximum(out, 0).astype(np.float32)
 
 
-def street_scene(centre: np.ndarray, confidence: np.ndarray | None, rig: TeleWideRig,
-                 config: PlaneConfig = PlaneConfig()) -> bool:
-    """Whether a centre estimate shows a street: the tele FOV's bottom rows hold a ground plane
-    (:func:`ground_plane`) whose horizon lies where :class:`StreetConfig` expects a street's
-    (:func:`is_street`). Rooms and close-ups do not pass: on the real split no Middlebury room does, and 113
-    of the 124 KITTI train frames (28 of the 31 val frames) do."""
+def street_ground(centre: np.ndarray, confidence: np.ndarray | None, rig: TeleWideRig,
+                  config: PlaneConfig = PlaneConfig()) -> np.ndarray | None:
+    """The ground plane (a, b, c) of a street scene, or None when the centre estimate shows none: the tele
+    FOV's bottom rows must hold a ground plane (:func:`ground_plane`) whose horizon lies where
+    :class:`StreetConfig` expects a street's (:func:`is_street`)."""
     d, c = _check_centre(centre, confidence, rig)
     ground = ground_plane(d, np.isfinite(d) & (c > 0) & rig.tele_mask(), rig, config)
-    return ground is not None and is_street(ground, rig, config.street)
+    return ground if ground is not None and is_street(ground, rig, config.street) else None
+
+
+def street_scene(centre: np.ndarray, confidence: np.ndarray | None, rig: TeleWideRig,
+                 config: PlaneConfig = PlaneConfig()) -> bool:
+    """Whether a centre estimate shows a street (:func:`street_ground`). Rooms and close-ups do not pass:
+    on the real split no Middlebury room does, and 113 of the 124 KITTI train frames (28 of the 31 val
+    frames) do."""
+    return street_ground(centre, confidence, rig, config) is not None
+
+
+def street_strip(centre: np.ndarray, confidence: np.ndarray | None, rig: TeleWideRig,
+                 config: PlaneConfig = PlaneConfig()) -> np.ndarray | None:
+    """The street sides' values (:func:`street_sides`) over each tele FOV row's pixels left of its first
+    match, the strip the tele image does not see (``StreetConfig.hidden_strip``); NaN elsewhere. None when
+    street sides or the strip are off or the scene is no street."""
+    if not (config.street.enabled and config.street.hidden_strip):
+        return None
+    d, c = _check_centre(centre, confidence, rig)
+    ground = street_ground(d, c, rig, config)
+    if ground is None:
+        return None
+    sides = street_sides(d, np.isfinite(d) & (c > 0), ground, rig, config.street)
+    return np.where(rig.tele_mask(), sides, np.nan).astype(np.float32)
 
 
 def _vanishing_column(rig: TeleWideRig) -> float:
@@ -585,8 +634,9 @@ def street_sides(d: np.ndarray, valid: np.ndarray, ground: np.ndarray, rig: Tele
         d: (H, W) centre disparity, wide px; valid: (H, W) bool, the measured pixels (the FOV's and the
             band's); ground: the ground plane (a, b, c) of :func:`ground_plane`.
     Returns:
-        float32 (H, W): the continued value left of the FOV's left edge and right of its right edge in the
-        FOV's rows, NaN elsewhere and in rows without enough matches near that edge.
+        float32 (H, W): the continued value in the FOV's rows, left of each row's first match in the FOV
+        (the columns left of the FOV and the strip inside it that the tele does not see) and right of the
+        FOV's right edge; NaN elsewhere and in rows without enough matches near that edge.
     """
     h, w = d.shape
     x0, y0, x1, y1 = rig.tele_rect
@@ -594,16 +644,37 @@ def street_sides(d: np.ndarray, valid: np.ndarray, ground: np.ndarray, rig: Tele
     xs = np.arange(w, dtype=np.float32)[None, :]
     out = np.full((h, w), np.nan, np.float32)
     rows = np.arange(y0, y1)
-    left_value, left_col = _edge_of_rows(d[y0:y1], valid[y0:y1] & rig.tele_mask()[y0:y1], config.edge_matches)
+    fov_valid = valid[y0:y1] & rig.tele_mask()[y0:y1]
+    left_value, left_col = _edge_of_rows(d[y0:y1], fov_valid, config.edge_matches)
     right_value, right_col = _edge_of_rows(d[y0:y1, ::-1], valid[y0:y1, ::-1], config.edge_matches)
     right_col = w - 1 - right_col
-    for value, col, side in ((left_value, left_col, xs < x0), (right_value, right_col, xs >= x1)):
+    first_match = np.where(fov_valid.any(axis=1), fov_valid.argmax(axis=1), x0)[:, None]
+    window = max(1, round(config.smooth_rows * (y1 - y0)))
+    for value, col, side, edge in ((left_value, left_col, xs < first_match, x0),
+                                   (right_value, right_col, xs >= x1, x1 - 1)):
         e, xe = value[:, None], col[:, None]
         ground_at_edge = ground[0] * xe + ground[1] * rows[:, None] + ground[2]
         road = (ground_at_edge > 0) & (e <= ground_at_edge + config.road_tol_px)
         with np.errstate(invalid="ignore", divide="ignore"):
-            along = np.where(road, e, e * (xs - cx) / (xe - cx))
-        out[y0:y1] = np.where(side, along, out[y0:y1])
+            slope = np.where(road, 0.0, e / (xe - cx))
+        at_edge = e + slope * (edge - xe)
+        # each row's line voted on by its neighbours: a single row's edge value can be a wrong match, or
+        # road where its neighbours are wall, and left alone it streaks the side
+        slope, at_edge = (_running_nanmedian(v[:, 0], window)[:, None] for v in (slope, at_edge))
+        out[y0:y1] = np.where(side, at_edge + slope * (xs - edge), out[y0:y1])
+    return out
+
+
+def _running_nanmedian(values: np.ndarray, window: int) -> np.ndarray:
+    """The median of each entry's ``window`` neighbours (centred, edges repeated), ignoring NaN; NaN where
+    a window holds no value."""
+    if window <= 1:
+        return values
+    padded = np.pad(values, (window // 2, window - 1 - window // 2), mode="edge")
+    windows = sliding_window_view(padded, window)
+    out = np.full(len(values), np.nan, values.dtype)
+    some = np.isfinite(windows).any(axis=1)
+    out[some] = np.nanmedian(windows[some], axis=1)
     return out
 
 
@@ -737,7 +808,9 @@ def complete_surround(wide: np.ndarray, centre: np.ndarray, confidence: np.ndarr
     out, conf = _complete_with_method(wide, d, c, rig, config)
     if config.centre_holes != "method":
         # after the method, which fits its planes and seeds its fill on measured values only
-        closed, closed_conf = fill_centre_holes(d, c, rig, config.decay_px, config.centre_holes == "background")
+        closed, closed_conf = fill_centre_holes(
+            d, c, rig, config.decay_px, background=config.centre_holes == "background",
+            strip=street_strip(d, c, rig, config.planes))
         use = ~np.isfinite(d) & np.isfinite(closed)
         out, conf = np.where(use, closed, out), np.where(use, closed_conf, conf)
     return out.astype(np.float32), conf.astype(np.float32)

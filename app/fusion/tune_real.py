@@ -4,7 +4,7 @@ of ``../shared/realstereo`` (KITTI 2012 street frames and Middlebury rooms), by 
     python -m app tune real --root ../shared/realstereo            # the staged search on split "train"
     python -m app tune real --root ../shared/realstereo --measure  # today's defaults on split "val"
                                                                    # (--split train: on the train split)
-    python -m app tune real --root ../shared/realstereo --street   # round 8: street sides and the
+    python -m app tune real --root ../shared/realstereo --street   # rounds 8-9: street sides and the
                                                                    # holes' fill, from today's defaults
 
 The objective is the mean of the per-kind D1-all (KITTI's pooled pixels outnumber Middlebury's seven to
@@ -50,6 +50,8 @@ HOLES_GRID = {"centre_holes": ("method", "row"), "cutoff_px": (6.0, 9.0, 12.0, 1
 # Round 8 (tune_street): a street's sides and upright objects (StreetConfig), then the holes' fill again.
 STREET_GRID = {"enabled": (False, True), "down_to_ground": (False, True)}
 STREET_GRID_2 = {"edge_matches": (4, 8, 16), "road_tol_px": (1.0, 3.0, 6.0)}
+# Round 9: the strip inside the FOV that the tele does not see, and the rows' vote
+STREET_GRID_3 = {"hidden_strip": (False, True), "smooth_rows": (0.0, 0.1, 0.2, 0.3)}
 STREET_HOLES = ("row", "background")
 
 # The search starts from the round-5 defaults (chosen on synthetic data; docs/tuning.md), written out so a
@@ -168,9 +170,11 @@ def tune_real(root: str | Path, workers: int = 2) -> tuple[SgbmConfig, Completio
 
 
 def tune_street(root: str | Path, workers: int = 2) -> CompletionConfig:
-    """Round 8 on the train split, from today's defaults: street sides on or off, with or without upright
-    objects continued down to the ground; their edge and road settings; then how the tele FOV's holes are
-    closed (the nearer or the farther row neighbour). Prints every stage's table and the winner."""
+    """Rounds 8 and 9 on the train split, from today's defaults: street sides on or off, with or without
+    upright objects continued down to the ground; their edge and road settings; the strip of the FOV that
+    the tele does not see and how many rows vote on each row's continuation (round 9); then how the tele
+    FOV's holes are closed (the nearer or the farther row neighbour). Prints every stage's table and the
+    winner."""
     t0 = time.perf_counter()
     pairs = realstereo_pairs(root, "train")
     scorer = RealScorer(pairs, workers)
@@ -184,6 +188,8 @@ def tune_street(root: str | Path, workers: int = 2) -> CompletionConfig:
                             "street sides")
         street, _ = best_of(grid(street, STREET_GRID_2), with_street, "d1_all", list(STREET_GRID_2),
                             "street sides: edge matches and road tolerance")
+        street, _ = best_of(grid(street, STREET_GRID_3), with_street, "d1_all", list(STREET_GRID_3),
+                            "street sides: the FOV's hidden strip and the rows' vote")
         completion = dataclasses.replace(completion, planes=dataclasses.replace(completion.planes, street=street))
         holes = [dataclasses.replace(completion, centre_holes=h) for h in STREET_HOLES]
         completion, _ = best_of(holes, lambda c: scorer.objective(sgbm, c), "d1_all", ["centre_holes"],

@@ -25,6 +25,7 @@ from app.fusion.surround import (
     completion_from_record,
     fill_centre_holes,
     street_scene,
+    street_strip,
 )
 from app.geometry import TeleWideRig
 from app.inference.availability import ModeAvailability
@@ -190,12 +191,15 @@ class _Run:
         neighbours, since an occluded pixel belongs to the surface behind). Most holes are occlusions beside
         a near object and the strip along the FOV's left edge whose match leaves the tele image; on the real
         validation split the row closes them better than the networks do (D1 on KITTI's holes 37.2 %
-        against SHG-Fusion's 42.0 %, Middlebury 29.4 against 30.1 %). The learned stereo has no holes."""
+        against SHG-Fusion's 42.0 %, Middlebury 29.4 against 30.1 %). In a street the strip along the FOV's
+        left edge that the tele does not see takes the street side's values (:func:`street_strip`), as in
+        the completion. The learned stereo has no holes."""
         if self.learned:
             return self.centre
+        d, c = self.centre.disparity, self.centre.confidence
         disp, conf = self._timed("completion", lambda: fill_centre_holes(
-            self.centre.disparity, self.centre.confidence, self.rig, self.p.surround.decay_px,
-            background=self.p.surround.centre_holes == "background"))
+            d, c, self.rig, self.p.surround.decay_px, background=self.p.surround.centre_holes == "background",
+            strip=street_strip(d, c, self.rig, self.p.surround.planes)))
         return MapEstimate(disp, conf)
 
     @cached_property
@@ -205,8 +209,9 @@ class _Run:
     @cached_property
     def completion(self) -> MapEstimate:
         """The classical completion of the centre over the whole wide FOV."""
+        centre = self.centre  # each stage's timer holds its own work only
         disp, conf = self._timed("completion", lambda: complete_surround(
-            self.req.wide, self.centre.disparity, self.centre.confidence, self.rig, self.p.surround))
+            self.req.wide, centre.disparity, centre.confidence, self.rig, self.p.surround))
         return MapEstimate(disp, conf)
 
     def completion_for(self, pred) -> MapEstimate:
@@ -221,8 +226,9 @@ class _Run:
             return self.completion
         key = repr(config)
         if key not in self._other_completions:
+            centre = self.centre
             disp, conf = self._timed("completion", lambda: complete_surround(
-                self.req.wide, self.centre.disparity, self.centre.confidence, self.rig, config))
+                self.req.wide, centre.disparity, centre.confidence, self.rig, config))
             self._other_completions[key] = MapEstimate(disp, conf)
         return self._other_completions[key]
 
@@ -239,13 +245,15 @@ class _Run:
         the classical completion of SGBM when the source is classical."""
         pred = self._model(SHG_FUSION)
         dense = self.stereo if self.learned else self.completion_for(pred)
-        return self._timed(SHG_FUSION, lambda: pred.fuse(self.rgbd.disparity, dense.disparity, self.req.wide))
+        rgbd = self.rgbd
+        return self._timed(SHG_FUSION, lambda: pred.fuse(rgbd.disparity, dense.disparity, self.req.wide))
 
     @cached_property
     def street(self) -> bool:
         """Whether the stereo estimate shows a street scene (:func:`street_scene`)."""
-        return self._timed("completion", lambda: street_scene(self.centre.disparity, self.centre.confidence,
-                                                              self.rig, self.p.surround.planes))
+        centre = self.centre  # outside the timer: it runs the stereo, which has its own
+        return self._timed("completion", lambda: street_scene(centre.disparity, centre.confidence, self.rig,
+                                                              self.p.surround.planes))
 
     # -- modes ------------------------------------------------------------------------------------
     def resolved_mode(self, mode: str) -> str:

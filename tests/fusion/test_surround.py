@@ -17,11 +17,13 @@ from app.fusion.surround import (
     background_planes,
     complete_surround,
     completion_from_record,
+    fill_centre_holes,
     fit_plane_robust,
     geodesic_fill,
     ground_plane,
     is_street,
     row_fill,
+    street_strip,
 )
 from app.geometry import TeleWideRig
 
@@ -200,7 +202,10 @@ def _corridor(hw=(120, 320)):
 def test_street_sides_continue_walls_along_the_street_and_the_road_along_its_rows():
     rig, truth, is_road, centre = _corridor()
     x0, y0, x1, y1 = rig.tele_rect
-    on = background_planes(centre, rig, config=PlaneConfig(street=StreetConfig()))
+    # each row on its own (smooth_rows=0): the rows where the edge switches between road and wall are then
+    # exact too (test_street_sides_vote_over_neighbouring_rows has the default)
+    exact = StreetConfig(smooth_rows=0.0)
+    on = background_planes(centre, rig, config=PlaneConfig(street=exact))
     off = background_planes(centre, rig, config=PlaneConfig(street=StreetConfig(enabled=False)))
     sides = np.zeros(truth.shape, bool)
     sides[y0:y1, :x0] = sides[y0:y1, x1:] = True
@@ -216,6 +221,21 @@ def test_street_sides_continue_walls_along_the_street_and_the_road_along_its_row
     assert np.abs(on[wall] - truth[wall]).max() < 0.6
     assert np.abs(on[road] - truth[road]).max() < 1e-3
     assert np.abs(off[wall] - truth[wall]).mean() > 5 * np.abs(on[wall] - truth[wall]).mean() + 2
+
+
+def test_street_sides_vote_over_neighbouring_rows():
+    """A few rows whose matches at the FOV's edge are wrong (here 8 px too near): alone, each continues its
+    wrong value along the whole side; with the default smoothing its neighbours outvote it."""
+    rig, truth, is_road, centre = _corridor()
+    x0, y0, x1, y1 = rig.tele_rect
+    bad = slice(40, 44)  # wall rows on both sides
+    centre[bad, x0:x0 + 16] += 8.0
+    centre[bad, x1 - 16:x1] += 8.0
+    alone = background_planes(centre, rig, config=PlaneConfig(street=StreetConfig(smooth_rows=0.0)))
+    voted = background_planes(centre, rig, config=PlaneConfig(street=StreetConfig()))
+    sides = (bad, np.r_[0:x0, x1:truth.shape[1]])
+    assert np.abs(alone[sides] - truth[sides]).min() > 4
+    assert np.abs(voted[sides] - truth[sides]).max() < 0.6
 
 
 def test_upright_surfaces_continue_down_to_the_ground():
@@ -253,6 +273,44 @@ def test_completion_records_without_street_sides_read_as_made_without_them():
     old = config_to_dict(CompletionConfig())
     del old["planes"]["street"]
     assert completion_from_record(old).planes.street.enabled is False
+    first_street = config_to_dict(CompletionConfig())
+    for added in ("hidden_strip", "smooth_rows"):
+        del first_street["planes"]["street"][added]
+    street = completion_from_record(first_street).planes.street
+    assert street.enabled is True and street.hidden_strip is False and street.smooth_rows == 0.0
     assert completion_from_record(config_to_dict(CompletionConfig())) == CompletionConfig()
     with pytest.raises(InvalidInput):
         StreetConfig(horizon=(0.8, 0.2))
+
+
+def test_street_sides_fill_the_strip_of_the_fov_that_the_tele_does_not_see():
+    """The strip along the FOV's left edge has no match (its points lie left of the tele image): it is the
+    street side continued, not the row's first match held constant."""
+    rig, truth, is_road, centre = _corridor()
+    x0, y0, x1, y1 = rig.tele_rect
+    strip = (slice(y0, y1), slice(x0, x0 + 12))
+    centre[strip] = np.nan
+    wide = np.zeros(truth.shape + (3,), np.uint8)
+    planes = PlaneConfig(street=StreetConfig(smooth_rows=0.0))
+    on, _ = complete_surround(wide, centre, None, rig, CompletionConfig(planes=planes))
+    off, _ = complete_surround(wide, centre, None, rig, CompletionConfig(
+        planes=dataclasses.replace(planes, street=dataclasses.replace(planes.street, hidden_strip=False))))
+    # rows that are road all along the strip and its first matches, or wall clearly in front of the road
+    # (within road_tol_px of it, a wall's row continues as road: as beside the FOV, see above)
+    road_plane = 0.4 * (np.arange(y0, y1, dtype=np.float32) - 60)
+    near_edge = slice(x0, x0 + 12 + StreetConfig().edge_matches)
+    in_front = truth[y0:y1, x0 + 12] > road_plane + StreetConfig().road_tol_px
+    wall = ~is_road[y0:y1, near_edge].any(axis=1) & in_front
+    clear = is_road[y0:y1, near_edge].all(axis=1) | wall
+    assert clear.sum() > 0.8 * (y1 - y0)
+    err_on = np.abs(on[strip] - truth[strip])[clear]
+    err_off = np.abs(off[strip] - truth[strip])[clear]
+    assert err_on.max() < 0.1
+    assert err_off.max() > 0.8 and err_off.mean() > 5 * err_on.mean() + 0.2
+    # the decision modes close the FOV's holes with the same strip
+    closed, _ = fill_centre_holes(centre, np.isfinite(centre).astype(np.float32), rig, background=True,
+                                  strip=street_strip(centre, None, rig, planes))
+    np.testing.assert_allclose(closed[strip], on[strip])
+    # a room has no street strip
+    room = np.where(rig.tele_mask(), 30.0 + 0.2 * np.mgrid[:120, :320][0], np.nan).astype(np.float32)
+    assert street_strip(room, None, rig) is None

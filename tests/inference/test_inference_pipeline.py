@@ -223,3 +223,14 @@ def test_auto_answers_a_street_with_full_and_another_scene_with_prop(pipeline, r
     prop = pipeline.run(request_of("prop", "classical"))
     assert other.mode == "prop" and other.models == ()
     np.testing.assert_array_equal(other.disparity, prop.disparity)
+
+
+@pytest.mark.parametrize("mode", ["auto", "full", "shg", "prop"])
+def test_stage_timings_do_not_count_one_stage_inside_another(pipeline, mode):
+    """Each stage's timer holds its own work: a stage that first needs another (the street test needs SGBM,
+    SHG-Fusion needs RGBD) must not time that one too, so the stages add up to at most the whole run."""
+    wide, tele, rig = _street_pair()
+    result = pipeline.run(PipelineRequest(wide, tele, rig, mode, StereoSource.classical))
+    stages = {k: v for k, v in result.timings_ms.items() if k != "pipeline"}
+    assert "sgbm" in stages and "completion" in stages
+    assert sum(stages.values()) <= result.timings_ms["pipeline"] * 1.001
