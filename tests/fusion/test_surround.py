@@ -226,8 +226,8 @@ def test_street_sides_continue_walls_along_the_street_and_the_road_along_its_row
 def test_street_sides_vote_over_neighbouring_rows():
     """A few rows whose matches at the FOV's edge are wrong (here 8 px too near): alone, each continues its
     wrong value along the whole side; with the default smoothing its neighbours outvote it."""
-    rig, truth, is_road, centre = _corridor()
-    x0, y0, x1, y1 = rig.tele_rect
+    rig, truth, _, centre = _corridor()
+    x0, _, x1, _ = rig.tele_rect
     bad = slice(40, 44)  # wall rows on both sides
     centre[bad, x0:x0 + 16] += 8.0
     centre[bad, x1 - 16:x1] += 8.0
@@ -287,7 +287,7 @@ def test_street_sides_fill_the_strip_of_the_fov_that_the_tele_does_not_see():
     """The strip along the FOV's left edge has no match (its points lie left of the tele image): it is the
     street side continued, not the row's first match held constant."""
     rig, truth, is_road, centre = _corridor()
-    x0, y0, x1, y1 = rig.tele_rect
+    x0, y0, _, y1 = rig.tele_rect
     strip = (slice(y0, y1), slice(x0, x0 + 12))
     centre[strip] = np.nan
     wide = np.zeros(truth.shape + (3,), np.uint8)
