@@ -343,8 +343,9 @@ def fill_centre_holes(centre: np.ndarray, confidence: np.ndarray, rig: TeleWideR
     """Close the holes of a centre estimate inside the tele FOV with a valid value of their row.
 
     Most of SGBM's holes are occlusions beside a near object and the strip along the FOV's left edge whose
-    match leaves the tele image; both are continued best by their row's neighbour (on the real train split
-    this closes them better than the geodesic fill and the planes: KITTI D1-cen 6.15 against 6.89 %).
+    match leaves the tele image; both are continued better by their row's neighbour than by the geodesic
+    fill or the planes (real train split: KITTI D1-cen 6.15 against 6.89 %), and in a street the strip
+    better still by the street side (``strip``: 5.94 against 6.12 %).
     ``background`` takes the farther of the two neighbours instead of the nearer one where a hole has
     both: an occluded pixel belongs to the surface behind the object that hides it. ``strip`` (from
     :func:`street_strip`), where finite, replaces the row's neighbour over the strip left of the row's
