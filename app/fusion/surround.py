@@ -508,6 +508,31 @@ def background_planes(centre: np.ndarray, rig: TeleWideRig, confidence: np.ndarr
         enough points.
     """
     d, c = _check_centre(centre, confidence, rig)
+    return _background_planes(d, c, rig, config, _street(d, c, rig, config))
+
+
+def _street(d: np.ndarray, c: np.ndarray, rig: TeleWideRig,
+            config: PlaneConfig) -> tuple[np.ndarray | None, np.ndarray | None]:
+    """The ground plane of the tele FOV's bottom rows (:func:`ground_plane`, or None) and, when street sides
+    are on and the scene is a street (:func:`is_street`), the street sides (:func:`street_sides`; else
+    None). Computed once per completion: the planes and the FOV's hidden strip both use them."""
+    ground = ground_plane(d, np.isfinite(d) & (c > 0) & rig.tele_mask(), rig, config)
+    if ground is None or not (config.street.enabled and is_street(ground, rig, config.street)):
+        return ground, None
+    # the edge values may come from SGBM's band too: they are read per row, not fitted
+    return ground, street_sides(d, np.isfinite(d) & (c > 0), ground, rig, config.street)
+
+
+def _hidden_strip(sides: np.ndarray | None, rig: TeleWideRig, config: StreetConfig) -> np.ndarray | None:
+    """The street sides inside the tele FOV (the strip left of each row's first match), or None."""
+    if sides is None or not config.hidden_strip:
+        return None
+    return np.where(rig.tele_mask(), sides, np.nan).astype(np.float32)
+
+
+def _background_planes(d: np.ndarray, c: np.ndarray, rig: TeleWideRig, config: PlaneConfig,
+                       street: tuple[np.ndarray | None, np.ndarray | None]) -> np.ndarray:
+    """:func:`background_planes` of a checked centre, with its :func:`_street` already computed."""
     # fitted to the tele FOV's pixels only: SGBM's matches right of it (classical_stereo's band) exist only
     # where something is near enough for the tele to see it, a sample biased toward the foreground
     valid = np.isfinite(d) & (c > 0) & rig.tele_mask()
@@ -532,36 +557,27 @@ def background_planes(centre: np.ndarray, rig: TeleWideRig, confidence: np.ndarr
         return p[:, 0:1] * xs + p[:, 1:2] * yy + p[:, 2:3]
 
     out = (1 - frac) * plane_at(lo) + frac * plane_at(hi)
-    ground = ground_plane(d, valid, rig, config)
+    ground, sides = street
     if ground is not None:
         below = slice(y1, h)
         out[below] = ground[0] * xs + ground[1] * rows[below, None] + ground[2]
-        if config.street.enabled and is_street(ground, rig, config.street):
-            # the edge values may come from SGBM's band too: they are read per row, not fitted
-            measured = np.isfinite(d) & (c > 0)
-            sides = street_sides(d, measured, ground, rig, config.street)
+        if sides is not None:
             out = np.where(np.isfinite(sides) & ~rig.tele_mask(), sides, out)
             if config.street.down_to_ground:
+                measured = np.isfinite(d) & (c > 0)
                 out[below] = np.fmax(out[below], _bottom_profile(d, measured, sides, rig, config.street)[None, :])
     return np.maximum(out, 0).astype(np.float32)
 
 
-def street_ground(centre: np.ndarray, confidence: np.ndarray | None, rig: TeleWideRig,
-                  config: PlaneConfig = PlaneConfig()) -> np.ndarray | None:
-    """The ground plane (a, b, c) of a street scene, or None when the centre estimate shows none: the tele
-    FOV's bottom rows must hold a ground plane (:func:`ground_plane`) whose horizon lies where
-    :class:`StreetConfig` expects a street's (:func:`is_street`)."""
-    d, c = _check_centre(centre, confidence, rig)
-    ground = ground_plane(d, np.isfinite(d) & (c > 0) & rig.tele_mask(), rig, config)
-    return ground if ground is not None and is_street(ground, rig, config.street) else None
-
-
 def street_scene(centre: np.ndarray, confidence: np.ndarray | None, rig: TeleWideRig,
                  config: PlaneConfig = PlaneConfig()) -> bool:
-    """Whether a centre estimate shows a street (:func:`street_ground`). Rooms and close-ups do not pass:
-    on the real split no Middlebury room does, and 113 of the 124 KITTI train frames (28 of the 31 val
-    frames) do."""
-    return street_ground(centre, confidence, rig, config) is not None
+    """Whether a centre estimate shows a street: the tele FOV's bottom rows hold a ground plane
+    (:func:`ground_plane`) whose horizon lies where :class:`StreetConfig` expects a street's
+    (:func:`is_street`). Rooms and close-ups do not pass: on the real split no Middlebury room does, and 113
+    of the 124 KITTI train frames (28 of the 31 val frames) do."""
+    d, c = _check_centre(centre, confidence, rig)
+    ground = ground_plane(d, np.isfinite(d) & (c > 0) & rig.tele_mask(), rig, config)
+    return ground is not None and is_street(ground, rig, config.street)
 
 
 def street_strip(centre: np.ndarray, confidence: np.ndarray | None, rig: TeleWideRig,
@@ -572,11 +588,7 @@ def street_strip(centre: np.ndarray, confidence: np.ndarray | None, rig: TeleWid
     if not (config.street.enabled and config.street.hidden_strip):
         return None
     d, c = _check_centre(centre, confidence, rig)
-    ground = street_ground(d, c, rig, config)
-    if ground is None:
-        return None
-    sides = street_sides(d, np.isfinite(d) & (c > 0), ground, rig, config.street)
-    return np.where(rig.tele_mask(), sides, np.nan).astype(np.float32)
+    return _hidden_strip(_street(d, c, rig, config)[1], rig, config.street)
 
 
 def _vanishing_column(rig: TeleWideRig) -> float:
@@ -806,22 +818,24 @@ def complete_surround(wide: np.ndarray, centre: np.ndarray, confidence: np.ndarr
     """
     _check_wide(wide, rig)
     d, c = _check_centre(centre, confidence, rig)
-    out, conf = _complete_with_method(wide, d, c, rig, config)
+    street = _street(d, c, rig, config.planes)
+    out, conf = _complete_with_method(wide, d, c, rig, config, street)
     if config.centre_holes != "method":
         # after the method, which fits its planes and seeds its fill on measured values only
         closed, closed_conf = fill_centre_holes(
             d, c, rig, config.decay_px, background=config.centre_holes == "background",
-            strip=street_strip(d, c, rig, config.planes))
+            strip=_hidden_strip(street[1], rig, config.planes.street))
         use = ~np.isfinite(d) & np.isfinite(closed)
         out, conf = np.where(use, closed, out), np.where(use, closed_conf, conf)
     return out.astype(np.float32), conf.astype(np.float32)
 
 
 def _complete_with_method(wide: np.ndarray, d: np.ndarray, c: np.ndarray, rig: TeleWideRig,
-                          config: CompletionConfig) -> tuple[np.ndarray, np.ndarray]:
+                          config: CompletionConfig,
+                          street: tuple[np.ndarray | None, np.ndarray | None]) -> tuple[np.ndarray, np.ndarray]:
     if config.method == "row":
         return row_fill(d, rig, c, config.decay_px)
-    planes = background_planes(d, rig, c, config.planes)
+    planes = _background_planes(d, c, rig, config.planes, street)
     if not np.isfinite(planes).all():  # too few centre points for planes: the row fill always works
         planes, _ = row_fill(d, rig, c, config.decay_px)
     if config.method == "planes":
