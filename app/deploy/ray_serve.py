@@ -30,8 +30,10 @@ How the single-machine behaviour maps onto Serve:
   to the server or to its whole process group, drains the ingress (/readyz 503, new jobs 503 +
   Retry-After) while the requests in flight finish, for up to ``shutdown_grace_s``; then the
   applications go (and the local Ray instance with them, if this process started it) and the process
-  exits 0. The local Ray instance is started with SIGTERM and SIGINT blocked, which its processes
-  inherit, so a group signal stops only the server, which decides; they share its fate if it dies.
+  exits 0. The same holds for a signal during the start: an ingress that already answers is drained
+  as well (it may hold requests before every replica runs), one that does not is deleted. The local
+  Ray instance is started with SIGTERM and SIGINT blocked, which its processes inherit, so a group
+  signal stops only the server, which decides; they share its fate if it dies.
 * Domain errors raised in a replica arrive as the same class (unwrapped from ``RayTaskError``), so a
   422 from the engine stays a 422 with the same detail.
 * /readyz: ready while at least one model replica is RUNNING (one ingress serves many replicas; a
@@ -411,12 +413,13 @@ def deploy(config: dict[str, Any], timeout_s: float = 600.0, stop: threading.Eve
             raise RuntimeError("deployment failed: " + "; ".join(f"{n}: {m}" for n, m in failed.items()))
         if len(states) == len(names) and all(_name(a.status) == "RUNNING" for a in states.values()):
             return
-        if stop is not None and stop.is_set():
-            return
         if time.monotonic() > deadline:
             raise RuntimeError(f"not running after {timeout_s:g} s: "
                                + "; ".join(f"{n}: {_name(a.status)} {a.message}" for n, a in states.items()))
-        time.sleep(0.5)
+        if stop is None:
+            time.sleep(0.5)
+        elif stop.wait(0.5):
+            return
 
 
 def _connect(on_signal: Callable[[int, Any], None]) -> bool:
@@ -477,6 +480,25 @@ def _stop_local_instance() -> None:
             os.kill(pid, signal.SIGKILL)
 
 
+def _serving_ingresses(apps: list[str]) -> list[DeploymentHandle]:
+    """Handles to the applications' ingresses, of those that have a RUNNING ingress replica: they may
+    hold requests, even while their model replicas still start. The others have served nothing; on a
+    stop during the start they are deleted at once (without waiting), so that none comes up to take
+    requests while the rest drain."""
+    status = serve.status().applications
+    serving, starting = [], []
+    for name in apps:
+        app = status.get(name)
+        ingress = app.deployments.get(INGRESS_DEPLOYMENT) if app is not None else None
+        running = ingress is not None and any(_name(s) == "RUNNING" and n > 0
+                                              for s, n in ingress.replica_states.items())
+        (serving if running else starting).append(name)
+    for name in starting:
+        with suppress(Exception):
+            serve.delete(name, _blocking=False)
+    return [serve.get_app_handle(name) for name in serving]
+
+
 def _drain(handles: list[DeploymentHandle], grace_s: float, signals: list[int]) -> None:
     """/readyz 503 and new jobs 503 on every application's ingress at once, then wait (up to ``grace_s``,
     or until a second signal) for the requests in flight; those still out then are answered 503.
@@ -527,14 +549,18 @@ def serve_forever(host: str, port: int, config_path: str | Path | None = None,
     status = 0
     try:
         deploy(config, stop=stop)
-        handles = [serve.get_app_handle(name) for name in apps]  # now, so the drain starts at once
         if not stop.is_set():
+            handles = [serve.get_app_handle(name) for name in apps]  # now, so the drain starts at once
             where = ("a local Ray instance started here" if started
                      else f"the Ray cluster at {ray.get_runtime_context().gcs_address}")
             print(f"serving on http://{host}:{port} with Ray Serve on {where}; Ctrl-C stops", flush=True)
             stop.wait()
-            log.info("%s received: draining", signal.Signals(signals[0]).name)
-            _drain(handles, grace_s, signals)
+        else:
+            # A signal during the start: an ingress may already answer (its /readyz is 200 as soon as
+            # one model replica runs, before every application is RUNNING) and hold requests.
+            handles = _serving_ingresses(apps)
+        log.info("%s received: draining", signal.Signals(signals[0]).name)
+        _drain(handles, grace_s, signals)
     except Exception:
         log.exception("serving failed")
         status = 1

@@ -20,6 +20,7 @@ import threading
 import time
 from contextlib import contextmanager
 from pathlib import Path
+from typing import Callable
 
 import httpx
 import pytest
@@ -89,8 +90,18 @@ def _model_replicas(server_pid: int) -> set[int]:
     return out
 
 
+def _ready(r: httpx.Response) -> bool:
+    return r.status_code == 200
+
+
+def _ingress_answers(r: httpx.Response) -> bool:
+    """The application's own /readyz (not the proxy's 404 before the ingress runs), ready or not."""
+    return r.headers.get("content-type", "").startswith(("application/json", PROBLEM))
+
+
 @contextmanager
-def ray_server(**env: str):
+def ray_server(until: Callable[[httpx.Response], bool] = _ready, **env: str):
+    """The server, yielded once a /readyz answer satisfies ``until`` (by default: once it is ready)."""
     port = _free_port()
     environ = {**os.environ, "RAY_ADDRESS": "local", "TW_LOG_LEVEL": "WARNING", **env}
     environ.pop("RAY_ADDRESS_FILE", None)
@@ -106,13 +117,13 @@ def ray_server(**env: str):
         while True:
             assert proc.poll() is None, f"the server exited with {proc.returncode}"
             try:
-                if httpx.get(base + "/readyz", timeout=5).status_code == 200:
+                if until(httpx.get(base + "/readyz", timeout=5)):
                     break
             except httpx.TransportError:
                 pass
             assert time.monotonic() < deadline, "not ready"
             time.sleep(0.2)
-        print(f"--engine ray ready {time.monotonic() - t0:.1f} s after start")
+        print(f"--engine ray {until.__name__.strip('_')} {time.monotonic() - t0:.1f} s after start")
         yield proc, base
     finally:
         if proc.poll() is None:  # a failed test: leave nothing of this Ray instance behind
@@ -178,6 +189,33 @@ def test_in_flight_request_finishes_after_sigterm_to_the_group(slow_files):
         while time.monotonic() < deadline and any(_alive(p) for p in ray_procs):
             time.sleep(0.1)
         assert not {p for p in ray_procs if _alive(p)}, "Ray processes outlived the server"
+
+
+def test_a_request_taken_while_the_model_replica_starts_is_answered_after_sigterm(slow_files):
+    """The ingress answers (503, starting) seconds before its model replica runs, and takes requests
+    meanwhile: they wait in Serve's queue for that replica. A group SIGTERM then must drain as after the
+    start, not end the Ray instance under them. (It did: the start still waited for every application to
+    be RUNNING, and a signal there skipped the drain; CI once lost a request to it.)"""
+    with ray_server(until=_ingress_answers, TW_SHUTDOWN_GRACE_S="120") as (proc, base):
+        inflight = _post_in_thread(base, slow_files)
+        _wait_busy(base)
+        starting = httpx.get(base + "/readyz", timeout=10)
+        os.killpg(proc.pid, signal.SIGTERM)
+        t0 = time.monotonic()
+        states = [w["state"] for w in starting.json()["workers"]]
+        print(f"the model replica was {states} at the SIGTERM")
+        assert starting.status_code == 503 and "ready" not in states, starting.text
+        while "shutting down" not in (ready := httpx.get(base + "/readyz", timeout=10)).json().get("detail", ""):
+            assert time.monotonic() - t0 < 1.0, f"/readyz not draining a second after SIGTERM: {ready.text}"
+            time.sleep(0.01)
+        refused = httpx.post(base + URL, files=slow_files, timeout=60)
+        assert refused.status_code == 503 and int(refused.headers["retry-after"]) >= 1, refused.text
+        inflight["thread"].join(180)
+        assert "error" not in inflight, inflight.get("error")
+        r = inflight["response"]
+        assert r.status_code == 200 and r.json()["width"] == 2484, r.text
+        assert proc.wait(60) == 0
+        print(f"stopped {time.monotonic() - t0:.1f} s after the SIGTERM, the request taken while starting answered")
 
 
 def test_killed_replicas_then_an_idle_stop(slow_files):
