@@ -103,13 +103,21 @@ def main(host: str, port: int, log_level: str = "info", executor: Callable[[Any,
 
 def serve(host: str, port: int, log_level: str = "info", settings: Settings | None = None,
           executor: Callable[[Any, Any], Any] | None = None) -> int:
-    """Serve until SIGTERM/SIGINT, drain, stop; 0 after a clean stop, 3 when the app failed to start.
+    """Serve until SIGTERM/SIGINT, drain, stop; 0 after a clean stop (also one asked for during the
+    start), 3 when the app failed to start.
     ``executor``: as in :func:`app.main.create_app` (tests wrap jobs with it)."""
     from app.inference.worker_pool import WorkerPool
+    from app.inference.worker_process import SHUTDOWN_SIGNALS
     from app.services import jsonlog
 
     settings = settings or Settings()
     jsonlog.configure(settings.log_level)
+    # Until the server below exists, a signal is only recorded: SIGTERM's default would end this process
+    # with status -15 and SIGINT raise KeyboardInterrupt in the middle of an import, though a stop during
+    # the start is as clean as any (nothing is accepted before the listener opens).
+    pending: list[int] = []
+    for sig in SHUTDOWN_SIGNALS:
+        signal.signal(sig, lambda sig, frame: pending.append(sig))
     # The workers first: each boots (imports torch, loads and verifies the models) while this process
     # imports the web stack and loads its own registry, so that start-up takes the longer of the two
     # instead of their sum. Nothing imported so far loads torch.
@@ -123,6 +131,11 @@ def serve(host: str, port: int, log_level: str = "info", settings: Settings | No
         config = uvicorn.Config(app, host=host, port=port, log_level=log_level,
                                 timeout_graceful_shutdown=max(1, math.ceil(settings.shutdown_grace_s)))
         server = GracefulServer(config, app)
+        for sig in SHUTDOWN_SIGNALS:  # the server's from now on (uvicorn installs the same while it runs)
+            signal.signal(sig, server.handle_exit)
+        if pending:
+            log.info("%s received during the start: stopping", signal.Signals(pending[0]).name)
+            return 0
         server.run()
     finally:
         pool.stop(0.0)  # a no-op after the app's own stop; ends the workers if the app never started

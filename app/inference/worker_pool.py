@@ -44,6 +44,7 @@ import time
 from collections import deque
 from concurrent.futures import Future, InvalidStateError
 from dataclasses import dataclass, field
+from multiprocessing import resource_tracker
 from multiprocessing.connection import wait
 from multiprocessing.reduction import ForkingPickler
 from typing import TYPE_CHECKING, Any, Callable
@@ -312,6 +313,13 @@ class WorkerPool:
         parent_conn, child_conn = self._ctx.Pipe(duplex=True)
         proc = self._ctx.Process(target=worker_main, name=f"tw-worker-{slot.index}", daemon=True,
                                  args=(child_conn, slot.index, self._spec_blob, self._worker_env, os.getpid()))
+        if self._ctx.get_start_method() != "fork":
+            # The first spawn starts multiprocessing's resource tracker (again, if it died), and that
+            # *unblocks* SIGTERM and SIGINT in the calling thread afterwards: the worker spawned next
+            # booted with them deliverable, and a group Ctrl-C in its first few hundred ms killed it
+            # (KeyboardInterrupt in `site`). Started here first, the tracker leaves the mask alone below.
+            resource_tracker.ensure_running()
+        signal.pthread_sigmask(signal.SIG_BLOCK, SHUTDOWN_SIGNALS)  # the worker inherits it (see _loop)
         proc.start()
         child_conn.close()
         with self._lock:
@@ -321,7 +329,8 @@ class WorkerPool:
 
     def _loop(self) -> None:
         # Workers inherit this thread's signal mask through fork and exec: started with SIGTERM and SIGINT
-        # blocked, a worker cannot die of a group signal, not even while it boots (see worker_process).
+        # blocked, a worker cannot die of a group signal, not even while it boots (see worker_process);
+        # _spawn blocks them again, as multiprocessing may have lifted them since.
         signal.pthread_sigmask(signal.SIG_BLOCK, SHUTDOWN_SIGNALS)
         state = {"stop_sent": False}
         while True:

@@ -2,10 +2,11 @@
 real server process in a session of its own on a loopback port, signalled alone or as a whole process
 group (systemd's default stop, Ctrl-C), with real HTTP through httpx.
 
-What must hold: an idle server exits 0 within 2 s of SIGTERM or SIGINT; on the signal /readyz turns 503
-at once and new jobs get 503 + Retry-After, while a request in flight gets its full answer; a job still
-running when shutdown_grace_s is over is answered 503; a worker that dies during the stop is not
-replaced; no worker outlives the server, even one killed with SIGKILL."""
+What must hold: an idle server exits 0 within 2 s of SIGTERM or SIGINT, and one signalled during its
+start exits 0 too; on the signal /readyz turns 503 at once and new jobs get 503 + Retry-After, while a
+request in flight gets its full answer; a job still running when shutdown_grace_s is over is answered
+503; a worker that dies during the stop is not replaced; no worker outlives the server, even one killed
+with SIGKILL."""
 
 from __future__ import annotations
 
@@ -75,7 +76,7 @@ class Server:
 
 
 @contextmanager
-def running_server(store: Path, **env: str):
+def running_server(store: Path, wait_ready: bool = True, **env: str):
     port = free_port()
     environ = {**os.environ, "TW_MODEL_STORE": str(store), "TW_WORKERS": "1", "TW_THREADS_PER_WORKER": "1",
                "TW_LOG_LEVEL": "WARNING", **env}
@@ -83,7 +84,8 @@ def running_server(store: Path, **env: str):
                             env=environ, start_new_session=True, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
     try:
         base = f"http://127.0.0.1:{port}"
-        wait_http_ready(base)
+        if wait_ready:
+            wait_http_ready(base)
         yield Server(proc, base)
     finally:
         if proc.poll() is None:
@@ -138,6 +140,43 @@ def test_idle_server_exits_0_within_2_s(empty_store, sig, group):
         assert took < 2.0, took
         assert not wait_gone(workers, 1.0), "a worker outlived the server"
         print(f"{signal.Signals(sig).name} to the {'group' if group else 'server'}: exited 0 in {took:.2f} s")
+
+
+def _cmdline(pid: int) -> bytes:
+    try:
+        return Path(f"/proc/{pid}/cmdline").read_bytes()
+    except OSError:
+        return b""
+
+
+def _blocked_signals(pid: int) -> set[int]:
+    line = next(x for x in Path(f"/proc/{pid}/status").read_text().splitlines() if x.startswith("SigBlk:"))
+    mask = int(line.split()[1], 16)
+    return {n for n in range(1, 65) if mask >> (n - 1) & 1}
+
+
+@pytest.mark.parametrize("sig", [signal.SIGTERM, signal.SIGINT], ids=["sigterm", "sigint"])
+def test_a_signal_during_the_start_is_a_clean_stop(empty_store, sig):
+    """Signalled (the whole group) as soon as its worker process exists, while that worker's interpreter
+    boots and seconds before the listener opens. The server used to end with SIGTERM's default (status
+    -15) or a KeyboardInterrupt traceback, and the worker, though meant to start with both signals
+    blocked, died of a Ctrl-C in `site` (multiprocessing had unblocked them in the spawning thread)."""
+    with running_server(empty_store, wait_ready=False) as srv:
+        deadline = time.monotonic() + 60
+        while not (workers := {p for p in children(srv.proc.pid) if b"spawn_main" in _cmdline(p)}):
+            assert srv.proc.poll() is None and time.monotonic() < deadline, "no worker was started"
+            time.sleep(0.002)
+        blocked = [_blocked_signals(p) for p in workers]  # from its first instruction: inherited
+        t0 = srv.signal(sig, group=True)
+        assert all(b >= {signal.SIGTERM, signal.SIGINT} for b in blocked), blocked
+        status = srv.wait_exit(60)
+        took = time.monotonic() - t0
+        stderr = srv.proc.stderr.read().decode()
+        assert status == 0 and "Traceback" not in stderr, (status, stderr[-2000:])
+        assert not wait_gone(workers, 3.0), "a worker outlived the server"
+        with pytest.raises(httpx.ConnectError):
+            httpx.get(srv.base + "/readyz", timeout=5)
+        print(f"{signal.Signals(sig).name} during the start: exited 0 in {took:.2f} s")
 
 
 def test_request_in_flight_gets_its_answer_while_new_work_is_refused(empty_store, pair):
