@@ -147,6 +147,10 @@ def cmd_bokeh(args) -> int:
 def cmd_serve(args) -> int:
     import os
 
+    from app.deploy import record_stop_signals
+
+    # Before the host's imports (a third of a second for uvicorn's, seconds for Ray's).
+    stop_signals = record_stop_signals()
     if args.store:
         os.environ["TW_MODEL_STORE"] = str(args.store)
     if args.backend:
@@ -162,10 +166,10 @@ def cmd_serve(args) -> int:
             raise SystemExit("error: --engine ray needs Ray Serve, an optional extra: "
                              "pip install -c constraints.txt '.[ray]'") from None
 
-        return serve_forever(args.host, args.port, args.serve_config, args.store)
+        return serve_forever(args.host, args.port, args.serve_config, args.store, stop_signals=stop_signals)
     from app.deploy.local import main as serve_local
 
-    serve_local(args.host, args.port, args.log_level)
+    serve_local(args.host, args.port, args.log_level, stop_signals=stop_signals)
 
 
 def cmd_synth(args) -> int:

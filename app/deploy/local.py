@@ -29,6 +29,8 @@ from typing import TYPE_CHECKING, Any, Callable, NoReturn
 
 import uvicorn
 
+from app.deploy import record_stop_signals
+from app.inference.worker_process import SHUTDOWN_SIGNALS
 from app.settings import Settings
 
 if TYPE_CHECKING:
@@ -89,12 +91,12 @@ class GracefulServer(uvicorn.Server):
         self.should_exit = True
 
 
-def main(host: str, port: int, log_level: str = "info", executor: Callable[[Any, Any], Any] | None = None
-         ) -> NoReturn:
+def main(host: str, port: int, log_level: str = "info", executor: Callable[[Any, Any], Any] | None = None,
+         stop_signals: list[int] | None = None) -> NoReturn:
     """``python -m app serve``: :func:`serve`, then the end of the process. By then the workers have
     exited and the logs are flushed; the interpreter's finalisation (torch's and OpenCV's native state,
     every module) would only add a second or more of CPU to the stop on a busy machine, so it is skipped."""
-    status = serve(host, port, log_level, executor=executor)
+    status = serve(host, port, log_level, executor=executor, stop_signals=stop_signals)
     logging.shutdown()
     sys.stdout.flush()
     sys.stderr.flush()
@@ -102,22 +104,19 @@ def main(host: str, port: int, log_level: str = "info", executor: Callable[[Any,
 
 
 def serve(host: str, port: int, log_level: str = "info", settings: Settings | None = None,
-          executor: Callable[[Any, Any], Any] | None = None) -> int:
+          executor: Callable[[Any, Any], Any] | None = None, stop_signals: list[int] | None = None) -> int:
     """Serve until SIGTERM/SIGINT, drain, stop; 0 after a clean stop (also one asked for during the
     start), 3 when the app failed to start.
-    ``executor``: as in :func:`app.main.create_app` (tests wrap jobs with it)."""
+    ``executor``: as in :func:`app.main.create_app` (tests wrap jobs with it). ``stop_signals``: from
+    :func:`app.deploy.record_stop_signals`, if the caller started recording them before its imports."""
     from app.inference.worker_pool import WorkerPool
-    from app.inference.worker_process import SHUTDOWN_SIGNALS
     from app.services import jsonlog
 
+    # Until the server below exists, a stop is only recorded (nothing is accepted before the listener
+    # opens, so stopping then is clean).
+    pending = stop_signals if stop_signals is not None else record_stop_signals()
     settings = settings or Settings()
     jsonlog.configure(settings.log_level)
-    # Until the server below exists, a signal is only recorded: SIGTERM's default would end this process
-    # with status -15 and SIGINT raise KeyboardInterrupt in the middle of an import, though a stop during
-    # the start is as clean as any (nothing is accepted before the listener opens).
-    pending: list[int] = []
-    for sig in SHUTDOWN_SIGNALS:
-        signal.signal(sig, lambda sig, frame: pending.append(sig))
     # The workers first: each boots (imports torch, loads and verifies the models) while this process
     # imports the web stack and loads its own registry, so that start-up takes the longer of the two
     # instead of their sum. Nothing imported so far loads torch.

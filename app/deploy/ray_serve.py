@@ -73,6 +73,7 @@ from ray.serve.exceptions import (
 )
 from ray.serve.handle import DeploymentHandle
 
+from app.deploy import record_stop_signals
 from app.errors import JobTimeout, Overloaded, PoisonInput, RigError, TeleWideError
 from app.inference import jobs
 from app.inference.cpu_budget import available_cpus, limit_threads
@@ -400,6 +401,8 @@ def deploy(config: dict[str, Any], timeout_s: float = 600.0, stop: threading.Eve
     from ray.serve.schema import ServeDeploySchema
 
     schema = ServeDeploySchema.model_validate(config)
+    if stop is not None and stop.is_set():
+        return
     client = serve_start(http_options=schema.http_options.model_dump(), proxy_location=schema.proxy_location)
     submitted = time.time()  # an application deployed before this call does not count as running
     client.deploy_apps(schema, _blocking=False)
@@ -520,13 +523,17 @@ def _drain(handles: list[DeploymentHandle], grace_s: float, signals: list[int]) 
 
 
 def serve_forever(host: str, port: int, config_path: str | Path | None = None,
-                  store: str | Path | None = None) -> NoReturn:
+                  store: str | Path | None = None, stop_signals: list[int] | None = None) -> NoReturn:
     """``python -m app serve --engine ray``: deploys the Serve config (HTTP on host:port; ``store``, when
     given, as every application's model_store) and serves. The first SIGINT/SIGTERM drains (see the
     module docstring), a second one cuts the drain short; then the applications are deleted (or, if
     this process started the local Ray instance, it is ended) and the process exits 0 without the
-    interpreter's finalisation, which would wait on Ray's shut-down connections for seconds."""
+    interpreter's finalisation, which would wait on Ray's shut-down connections for seconds.
+    ``stop_signals``: from :func:`app.deploy.record_stop_signals`, if the caller started recording them
+    before it imported Ray (seconds)."""
     import ray
+
+    signals = stop_signals if stop_signals is not None else record_stop_signals()
 
     config = read_config(config_path)
     config["http_options"] = {**(config.get("http_options") or {}), "host": host, "port": port}
@@ -539,13 +546,17 @@ def serve_forever(host: str, port: int, config_path: str | Path | None = None,
     first = (config.get("applications") or [{}])[0]
     grace_s = Settings(**((first.get("args") or {}).get("settings") or {})).shutdown_grace_s
     stop = threading.Event()
-    signals: list[int] = []
 
     def on_signal(sig: int, frame: Any) -> None:
         signals.append(sig)
         stop.set()
 
+    if signals:  # a stop before Ray was reached: nothing has started
+        log.info("%s received during the start: stopping", signal.Signals(signals[0]).name)
+        _exit(0)
     started = _connect(on_signal)
+    if signals:  # recorded while ray.init ran, before the handler went in
+        stop.set()
     status = 0
     try:
         deploy(config, stop=stop)
@@ -575,7 +586,12 @@ def serve_forever(host: str, port: int, config_path: str | Path | None = None,
                     serve.delete(name, _blocking=False)
             with suppress(Exception):
                 ray.shutdown()
-        logging.shutdown()
-        sys.stdout.flush()
-        sys.stderr.flush()
-        os._exit(status)
+        _exit(status)
+
+
+def _exit(status: int) -> NoReturn:
+    """The end of the process, once the logs are flushed, without the interpreter's finalisation."""
+    logging.shutdown()
+    sys.stdout.flush()
+    sys.stderr.flush()
+    os._exit(status)
