@@ -138,6 +138,7 @@ def test_serve_signalled_as_soon_as_it_catches_sigterm_exits_0(engine, empty_sto
         status = proc.wait(60)
         stderr = proc.stderr.read().decode()
         assert status == 0 and "Traceback" not in stderr, (status, stderr[-2000:])
+        assert "SIGTERM received during the start: stopping" in stderr, stderr[-2000:]
         deadline = time.monotonic() + 5
         while True:  # the group is empty once every process in it has exited
             try:

@@ -544,7 +544,9 @@ def serve_forever(host: str, port: int, config_path: str | Path | None = None,
             app["args"] = args
     apps = [app["name"] for app in config.get("applications", [])]
     first = (config.get("applications") or [{}])[0]
-    grace_s = Settings(**((first.get("args") or {}).get("settings") or {})).shutdown_grace_s
+    settings = Settings(**((first.get("args") or {}).get("settings") or {}))
+    jsonlog.configure(settings.log_level)  # this process's own lines (the stop, the drain), as a replica's
+    grace_s = settings.shutdown_grace_s
     stop = threading.Event()
 
     def on_signal(sig: int, frame: Any) -> None:
