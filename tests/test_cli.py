@@ -2,7 +2,6 @@
 
 import subprocess
 import sys
-from pathlib import Path
 
 import cv2
 import numpy as np
@@ -102,53 +101,3 @@ def test_prepare_writes_the_cache_a_train_config_reads(tmp_path):
     assert len(list((cache / "val").glob("*.npz"))) == 1
     assert main(["prepare", "--config", str(config), "--workers", "1"]) == 0  # complete: nothing to do
 
-
-def _caught_signals(pid: int) -> set[int]:
-    """The signals process ``pid`` has a handler for (``SigCgt`` in /proc/PID/status)."""
-    line = next(x for x in Path(f"/proc/{pid}/status").read_text().splitlines() if x.startswith("SigCgt:"))
-    mask = int(line.split()[1], 16)
-    return {n for n in range(1, 65) if mask >> (n - 1) & 1}
-
-
-@pytest.mark.parametrize("engine", ["local", pytest.param("ray", marks=pytest.mark.ray)])
-def test_serve_signalled_as_soon_as_it_catches_sigterm_exits_0(engine, empty_store):
-    """An orchestrator may stop a server that has only just started. `serve` catches SIGTERM before it
-    imports its host (a third of a second for uvicorn's stack, seconds for Ray), and a stop from then on
-    exits 0 with nothing left of the process group; SIGTERM's default action used to end it with -15."""
-    import os
-    import signal
-    import socket
-    import time
-
-    if engine == "ray":
-        pytest.importorskip("ray.serve", reason="Ray Serve is the optional extra")
-    with socket.socket() as s:
-        s.bind(("127.0.0.1", 0))
-        port = s.getsockname()[1]
-    env = {**os.environ, "RAY_ADDRESS": "local", "TW_WORKERS": "1", "TW_LOG_LEVEL": "INFO"}
-    proc = subprocess.Popen([sys.executable, "-m", "app", "serve", "--engine", engine, "--host", "127.0.0.1",
-                             "--port", str(port), "--store", str(empty_store)], env=env, start_new_session=True,
-                            stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
-    try:
-        deadline = time.monotonic() + 30
-        while signal.SIGTERM not in _caught_signals(proc.pid):
-            assert proc.poll() is None and time.monotonic() < deadline, "SIGTERM never caught"
-            time.sleep(0.001)
-        os.killpg(proc.pid, signal.SIGTERM)
-        status = proc.wait(60)
-        stderr = proc.stderr.read().decode()
-        assert status == 0 and "Traceback" not in stderr, (status, stderr[-2000:])
-        assert "SIGTERM received during the start: stopping" in stderr, stderr[-2000:]
-        deadline = time.monotonic() + 5
-        while True:  # the group is empty once every process in it has exited
-            try:
-                os.killpg(proc.pid, 0)
-            except ProcessLookupError:
-                break
-            assert time.monotonic() < deadline, "a process of the server's group outlived it"
-            time.sleep(0.05)
-    finally:
-        if proc.poll() is None:
-            os.killpg(proc.pid, signal.SIGKILL)
-            proc.wait(30)
-        proc.stderr.close()

@@ -313,13 +313,15 @@ class WorkerPool:
         parent_conn, child_conn = self._ctx.Pipe(duplex=True)
         proc = self._ctx.Process(target=worker_main, name=f"tw-worker-{slot.index}", daemon=True,
                                  args=(child_conn, slot.index, self._spec_blob, self._worker_env, os.getpid()))
+        # The worker inherits this thread's signal mask through fork and exec: started with SIGTERM and
+        # SIGINT blocked, it cannot die of a group signal, not even while it boots (see worker_process).
         if self._ctx.get_start_method() != "fork":
             # The first spawn starts multiprocessing's resource tracker (again, if it died), and that
             # *unblocks* SIGTERM and SIGINT in the calling thread afterwards: the worker spawned next
             # booted with them deliverable, and a group Ctrl-C in its first few hundred ms killed it
             # (KeyboardInterrupt in `site`). Started here first, the tracker leaves the mask alone below.
             resource_tracker.ensure_running()
-        signal.pthread_sigmask(signal.SIG_BLOCK, SHUTDOWN_SIGNALS)  # the worker inherits it (see _loop)
+        signal.pthread_sigmask(signal.SIG_BLOCK, SHUTDOWN_SIGNALS)
         proc.start()
         child_conn.close()
         with self._lock:
@@ -328,10 +330,6 @@ class WorkerPool:
         log.info("worker %d starting", slot.index, extra={"worker_pid": proc.pid})
 
     def _loop(self) -> None:
-        # Workers inherit this thread's signal mask through fork and exec: started with SIGTERM and SIGINT
-        # blocked, a worker cannot die of a group signal, not even while it boots (see worker_process);
-        # _spawn blocks them again, as multiprocessing may have lifted them since.
-        signal.pthread_sigmask(signal.SIG_BLOCK, SHUTDOWN_SIGNALS)
         state = {"stop_sent": False}
         while True:
             try:

@@ -149,8 +149,10 @@ def _cmdline(pid: int) -> bytes:
         return b""
 
 
-def _blocked_signals(pid: int) -> set[int]:
-    line = next(x for x in Path(f"/proc/{pid}/status").read_text().splitlines() if x.startswith("SigBlk:"))
+def _signals(pid: int, which: str) -> set[int]:
+    """Process ``pid``'s signals of the mask ``which`` of /proc/PID/status: "SigBlk" (blocked) or "SigCgt"
+    (caught: a handler is installed)."""
+    line = next(x for x in Path(f"/proc/{pid}/status").read_text().splitlines() if x.startswith(which + ":"))
     mask = int(line.split()[1], 16)
     return {n for n in range(1, 65) if mask >> (n - 1) & 1}
 
@@ -166,7 +168,7 @@ def test_a_signal_during_the_start_is_a_clean_stop(empty_store, sig):
         while not (workers := {p for p in children(srv.proc.pid) if b"spawn_main" in _cmdline(p)}):
             assert srv.proc.poll() is None and time.monotonic() < deadline, "no worker was started"
             time.sleep(0.002)
-        blocked = [_blocked_signals(p) for p in workers]  # from its first instruction: inherited
+        blocked = [_signals(p, "SigBlk") for p in workers]  # from its first instruction: inherited
         t0 = srv.signal(sig, group=True)
         assert all(b >= {signal.SIGTERM, signal.SIGINT} for b in blocked), blocked
         status = srv.wait_exit(60)
@@ -177,6 +179,43 @@ def test_a_signal_during_the_start_is_a_clean_stop(empty_store, sig):
         with pytest.raises(httpx.ConnectError):
             httpx.get(srv.base + "/readyz", timeout=5)
         print(f"{signal.Signals(sig).name} during the start: exited 0 in {took:.2f} s")
+
+
+@pytest.mark.parametrize("engine", ["local", pytest.param("ray", marks=pytest.mark.ray)])
+def test_serve_signalled_as_soon_as_it_catches_sigterm_exits_0(engine, empty_store):
+    """An orchestrator may stop a server that has only just started. `serve` catches SIGTERM before it
+    imports its host (a third of a second for uvicorn's stack, seconds for Ray), and a stop from then on
+    exits 0 with nothing left of the process group; SIGTERM's default action used to end it with -15."""
+    if engine == "ray":
+        pytest.importorskip("ray.serve", reason="Ray Serve is the optional extra")
+    port = free_port()
+    env = {**os.environ, "RAY_ADDRESS": "local", "TW_WORKERS": "1", "TW_LOG_LEVEL": "INFO"}
+    proc = subprocess.Popen([sys.executable, "-m", "app", "serve", "--engine", engine, "--host", "127.0.0.1",
+                             "--port", str(port), "--store", str(empty_store)], cwd=REPO, env=env,
+                            start_new_session=True, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
+    try:
+        deadline = time.monotonic() + 30
+        while signal.SIGTERM not in _signals(proc.pid, "SigCgt"):
+            assert proc.poll() is None and time.monotonic() < deadline, "SIGTERM never caught"
+            time.sleep(0.001)
+        os.killpg(proc.pid, signal.SIGTERM)
+        status = proc.wait(60)
+        stderr = proc.stderr.read().decode()
+        assert status == 0 and "Traceback" not in stderr, (status, stderr[-2000:])
+        assert "SIGTERM received during the start: stopping" in stderr, stderr[-2000:]
+        deadline = time.monotonic() + 5
+        while True:  # the group is empty once every process in it has exited
+            try:
+                os.killpg(proc.pid, 0)
+            except ProcessLookupError:
+                break
+            assert time.monotonic() < deadline, "a process of the server's group outlived it"
+            time.sleep(0.05)
+    finally:
+        if proc.poll() is None:
+            os.killpg(proc.pid, signal.SIGKILL)
+            proc.wait(30)
+        proc.stderr.close()
 
 
 def test_request_in_flight_gets_its_answer_while_new_work_is_refused(empty_store, pair):
