@@ -46,12 +46,16 @@ class Preprocessing:
     prior_completion: for a network with a prior channel, the classical completion settings
         (``app.fusion.surround.CompletionConfig`` as a dict) its prior was computed with in training, so
         the pipeline feeds it the same prior even after the service's own ``prop`` settings change.
+    scale_reference_px: for a network fed disparities, the scene scale (median measured disparity in the
+        tele FOV, working px) its inputs are normalised to (:mod:`app.fusion.scale`); None feeds them as
+        measured.
     """
 
     work_width: int = 640
     maxdisp: int = 96
     input_multiple: int = 32
     prior_completion: dict[str, Any] | None = None
+    scale_reference_px: float | None = None
 
 
 @dataclass(frozen=True)

@@ -9,7 +9,7 @@ once per request, and MT-TW-SMNet's shared feature extractor runs once for both 
 from __future__ import annotations
 
 import time
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from functools import cached_property
 
 import numpy as np
@@ -17,6 +17,7 @@ import numpy as np
 from app.errors import InvalidInput, ModelIntegrityError
 from app.fusion.classical_stereo import SgbmConfig, classical_stereo, stereo_region
 from app.fusion.decision import Source, decision_select
+from app.fusion.scale import measured_scale
 from app.fusion.seam import SeamConfig, smooth_seam
 from app.fusion.sparse import sample_sparse
 from app.fusion.surround import (
@@ -94,6 +95,24 @@ class Pipeline(ModeAvailability):
         run.timings_ms["pipeline"] = (time.perf_counter() - t0) * 1000
         return PipelineResult(est.disparity, est.confidence, mode, StereoSource(request.stereo),
                               tuple(run.models_used), dict(run.timings_ms))
+
+    def run_modes(self, request: PipelineRequest, modes: list[str]) -> dict[str, PipelineResult]:
+        """Several modes of one pair from one run, so the stages they share (the stereo, the completion,
+        the networks) are computed once: what an evaluation of many modes on many pairs needs.
+        ``request.mode`` is ignored; each result's ``mode`` is the one that answered (``auto`` resolved)."""
+        for mode in modes:
+            self.check(mode, request.stereo)
+        # the request's mode tells MT-TW-SMNet which branches to run: one that needs every branch asked for
+        needs_side = [m for m in modes if m in _NEEDS_SIDE]
+        stand_in = ("ds" if set(modes) - {"side"} else "side") if needs_side else modes[0]
+        run = _Run(self, replace(request, mode=stand_in))
+        out = {}
+        for mode in modes:
+            resolved = run.resolved_mode(mode)
+            est = run.mode_output(resolved)
+            out[mode] = PipelineResult(est.disparity, est.confidence, resolved, StereoSource(request.stereo),
+                                       tuple(run.models_used), dict(run.timings_ms))
+        return out
 
     # Two runs reach every stage a request can use: the classical stereo, the completion and both fusion
     # networks (full, or prop when those networks are missing), and MT-TW-SMNet's two branches with the
@@ -237,7 +256,7 @@ class _Run:
         pred = self._model(RGBD_SIDENET)
         sparse, valid = sample_sparse(self.centre.disparity, self.rig)
         prior = self.completion_for(pred).disparity if pred.manifest.config.get("prior_channel") else None
-        return self._timed(RGBD_SIDENET, lambda: pred.side_net(self.req.wide, sparse, valid, prior))
+        return self._timed(RGBD_SIDENET, lambda: pred.side_net(self.req.wide, sparse, valid, prior, self.scale))
 
     @cached_property
     def shg(self) -> MapEstimate:
@@ -246,7 +265,14 @@ class _Run:
         pred = self._model(SHG_FUSION)
         dense = self.stereo if self.learned else self.completion_for(pred)
         rgbd = self.rgbd
-        return self._timed(SHG_FUSION, lambda: pred.fuse(rgbd.disparity, dense.disparity, self.req.wide))
+        return self._timed(SHG_FUSION, lambda: pred.fuse(rgbd.disparity, dense.disparity, self.req.wide,
+                                                          self.scale))
+
+    @cached_property
+    def scale(self) -> float | None:
+        """The scene's measured scale (:func:`measured_scale` of the centre), which anchors the networks."""
+        centre = self.centre
+        return measured_scale(centre.disparity, centre.confidence, self.rig)
 
     @cached_property
     def street(self) -> bool:

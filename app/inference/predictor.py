@@ -14,6 +14,7 @@ import cv2
 import numpy as np
 import torch
 
+from app.fusion.scale import anchor_factor
 from app.geometry import InputPadder, RigError, TeleWideRig
 from app.geometry.conventions import place_in_wide_frame
 from app.geometry.work_grid import resize_image, to_work_map, to_work_samples, work_hw, work_scale
@@ -64,6 +65,11 @@ class Predictor:
     def _scale(self, wide_hw: tuple[int, int]) -> float:
         return work_scale(wide_hw, self.pre.work_width)
 
+    def _anchor(self, scale_px: float | None, s: float) -> float:
+        """The factor between the scene's scale at the working size and the one the network was trained
+        at (1 for a network that is not anchored, or a scene with no measured scale)."""
+        return anchor_factor(None if scale_px is None else scale_px * s, self.pre.scale_reference_px)
+
     def _finish(self, out, hw_work: tuple[int, int], padder: InputPadder, wide_hw: tuple[int, int],
                 scale: float) -> MapEstimate:
         disp = padder.unpad(out.disparity)[0].float().numpy()
@@ -96,34 +102,40 @@ class Predictor:
 
     @torch.inference_mode()
     def side_net(self, wide: np.ndarray, sparse: np.ndarray | None = None, valid: np.ndarray | None = None,
-                 prior: np.ndarray | None = None) -> MapEstimate:
+                 prior: np.ndarray | None = None, scale_px: float | None = None) -> MapEstimate:
         """RGBD-SHG-SIDENet. ``sparse``/``prior`` are wide-frame disparities in wide px (NaN = none);
-        ``valid`` marks the sparse samples. They are resampled here to the working grid."""
+        ``valid`` marks the sparse samples. They are resampled here to the working grid. ``scale_px`` is the
+        scene's measured scale (wide px, :func:`app.fusion.scale.measured_scale`): a network whose manifest
+        has a ``scale_reference_px`` gets its inputs normalised by it and its output brought back."""
         wide_hw = wide.shape[:2]
         hw = self.work_hw(wide_hw)
         s = self._scale(wide_hw)
+        k = self._anchor(scale_px, s)
         padder = InputPadder(hw, self.pre.input_multiple)
         inputs = [image_tensor(resize_image(wide, hw))]
         extra = {}
         if sparse is not None:
             sp = to_work_samples(np.where(valid, sparse, np.nan), hw, s)
-            extra["sparse"] = map_tensor(sp)
+            extra["sparse"] = map_tensor(sp / np.float32(k))
             extra["valid"] = map_tensor(np.isfinite(sp).astype(np.float32))
         if prior is not None:
-            extra["prior"] = map_tensor(to_work_map(prior, hw, s))
+            extra["prior"] = map_tensor(to_work_map(prior, hw, s) / np.float32(k))
         padded = padder.pad(*inputs, *extra.values())
         out = self.net(padded[0], **dict(zip(extra.keys(), padded[1:])))
-        return self._finish(out, hw, padder, wide_hw, s)
+        return self._finish(out, hw, padder, wide_hw, s / k)
 
     @torch.inference_mode()
-    def fuse(self, disp_a: np.ndarray, disp_b: np.ndarray, wide: np.ndarray) -> MapEstimate:
-        """SHG-Fusion of two wide-frame disparity maps (wide px), optionally guided by the wide image."""
+    def fuse(self, disp_a: np.ndarray, disp_b: np.ndarray, wide: np.ndarray,
+             scale_px: float | None = None) -> MapEstimate:
+        """SHG-Fusion of two wide-frame disparity maps (wide px), optionally guided by the wide image;
+        ``scale_px`` anchors them as in :meth:`side_net`."""
         wide_hw = wide.shape[:2]
         hw = self.work_hw(wide_hw)
         s = self._scale(wide_hw)
+        k = self._anchor(scale_px, s)
         padder = InputPadder(hw, self.pre.input_multiple)
-        a, b, img = padder.pad(map_tensor(to_work_map(disp_a, hw, s)),
-                               map_tensor(to_work_map(disp_b, hw, s)),
+        a, b, img = padder.pad(map_tensor(to_work_map(disp_a, hw, s) / np.float32(k)),
+                               map_tensor(to_work_map(disp_b, hw, s) / np.float32(k)),
                                image_tensor(resize_image(wide, hw)))
         out = self.net(a, b, image=img if self.manifest.config.get("image_channel") else None)
-        return self._finish(out, hw, padder, wide_hw, s)
+        return self._finish(out, hw, padder, wide_hw, s / k)

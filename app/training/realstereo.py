@@ -30,11 +30,14 @@ SPLIT_FILE = Path(__file__).resolve().parents[2] / "configs" / "splits" / "reals
 SPLITS = ("train", "val", "all")
 SCENE_TABLE = "scenes.tsv"
 # The kinds of scene the split balances and the reports break down by.
-KINDS = ("kitti", "middlebury", "synthetic")
+KINDS = ("kitti", "middlebury", "eth3d", "synthetic")
+# The kinds of real photographs: every choice is cross-validated and reported on each of them.
+REAL_KINDS = ("kitti", "middlebury", "eth3d")
 # The terms of each kind's source (the folder's README and SOURCES.md); weights trained on a kind inherit them.
 DATA_TERMS = {
     "kitti": "KITTI: CC BY-NC-SA 3.0, non-commercial",
     "middlebury": "Middlebury: free to use and publish, citing the dataset papers",
+    "eth3d": "ETH3D: CC BY-NC-SA 4.0, non-commercial",
     "synthetic": "FlyingThings3D / TartanAir samples: research-use terms",
 }
 
@@ -52,16 +55,30 @@ class RealScene:
     def kind(self) -> str:
         if self.synthetic:
             return "synthetic"
-        return "kitti" if self.name.startswith("kitti") else "middlebury"
+        if self.name.startswith("kitti"):
+            return "kitti"
+        return "eth3d" if self.name.startswith("eth3d") else "middlebury"
 
     @property
     def group(self) -> str:
-        """The scene itself, whatever size the folder holds it at (``middeval3H_Teddy`` and
-        ``middlebury2003_teddy`` are both ``teddy``): the unit the split assigns."""
-        if self.kind != "middlebury":
-            return self.name
-        scene = self.name.split("_", 1)[1].lower()
-        return re.sub(r"_(half|third|quarter)$", "", scene)
+        """The physical scene, the unit a split or a cross-validation fold assigns whole: one scene at two
+        sizes (``middeval3H_Teddy``, ``middlebury2003_teddy``: ``teddy``), its variants (``ArtL``,
+        ``PlaytableP``), a Middlebury 2006 or 2001 family (``Baby1``-``Baby3``: ``baby``; ``barn1``/``barn2``)
+        and the camera pairs of one ETH3D place (``delivery_area_1l`` ... ``_3s``: ``delivery_area``)."""
+        return scene_group(self.name, self.kind)
+
+
+def scene_group(name: str, kind: str) -> str:
+    """The physical scene of a folder name (:attr:`RealScene.group`)."""
+    if kind == "eth3d":
+        return re.sub(r"_\d[ls]$", "", name.split("_", 1)[1])
+    if kind != "middlebury":
+        return name
+    scene = re.sub(r"_(half|third|quarter)$", "", name.split("_", 1)[1].lower())
+    # ArtL is Art with the left camera's name, PlaytableP Playtable badly rectified; a trailing number
+    # counts the members of a family photographed alike (Baby1-3, Wood1-2, barn1-2)
+    scene = {"artl": "art", "playtablep": "playtable"}.get(scene, scene)
+    return re.sub(r"\d+$", "", scene)
 
 
 def read_scene_table(root: str | Path) -> list[RealScene]:
@@ -146,17 +163,49 @@ def iter_realstereo(root: str | Path, split: str = "val", kinds: tuple[str, ...]
 
 
 def make_split(root: str | Path, n_val_kitti: int = 30, val_middlebury: tuple[str, ...] = (
-        "cones", "art", "laundry", "wood2"), seed: int = 12) -> dict[str, list[str]]:
-    """How ``configs/splits/realstereo.json`` was drawn: ``n_val_kitti`` KITTI 2012 frames by a seeded
-    permutation, the named Middlebury scenes (every size of each), and the colour KITTI 2015 frame go to
-    validation; everything else, the synthetic frames included, to training."""
-    scenes = read_scene_table(root)
+        "cones", "art", "laundry", "wood"), seed: int = 12, first_rows: int = 171) -> dict[str, list[str]]:
+    """How ``configs/splits/realstereo.json`` was first drawn, from the folder as it was on 17 December (the
+    first ``first_rows`` rows of its table): ``n_val_kitti`` KITTI 2012 frames by a seeded permutation, the
+    named Middlebury scenes (every size of each), and the colour KITTI 2015 frame go to validation; everything
+    else, the synthetic frames included, to training. :func:`extend_split` adds the scenes that came later;
+    the committed file is ``extend_split(root, make_split(root))``."""
+    scenes = read_scene_table(root)[:first_rows]
     kitti = sorted(s.name for s in scenes if s.name.startswith("kitti2012"))
     rng = np.random.default_rng(seed)
     val = set(np.asarray(kitti)[np.sort(rng.permutation(len(kitti))[:n_val_kitti])].tolist())
     val |= {s.name for s in scenes if s.kind == "middlebury" and s.group in val_middlebury}
     val |= {s.name for s in scenes if s.name.startswith("kitti2015")}
     return {"train": [s.name for s in scenes if s.name not in val], "val": [s.name for s in scenes if s.name in val]}
+
+
+def extend_split(root: str | Path, split: dict[str, list[str]], val_share: float = 0.25,
+                 seed: int = 21) -> dict[str, list[str]]:
+    """The split with the folder's scenes that it does not list yet (21 December: 27 rooms, 17 ETH3D pairs).
+    A new scene whose physical scene (:attr:`RealScene.group`) is already on one side joins that side; the
+    new groups of each kind are drawn in a seeded order and validate until they hold ``val_share`` of the
+    kind's new scenes. The scenes already listed keep their side, so figures on the old split stay comparable."""
+    scenes = read_scene_table(root)
+    side = {name: "train" for name in split["train"]} | {name: "val" for name in split["val"]}
+    group_side: dict[tuple[str, str], str] = {}
+    for s in scenes:
+        if s.name in side:
+            group_side.setdefault((s.kind, s.group), side[s.name])
+            if group_side[(s.kind, s.group)] != side[s.name]:
+                raise ValueError(f"{s.group} ({s.kind}) is on both sides of the split")
+    new = [s for s in scenes if s.name not in side]
+    rng = np.random.default_rng(seed)
+    for kind in KINDS:
+        fresh = sorted({s.group for s in new if s.kind == kind and (kind, s.group) not in group_side})
+        size = {g: sum(s.group == g for s in new if s.kind == kind) for g in fresh}
+        held = 0
+        for i in rng.permutation(len(fresh)):
+            g = fresh[i]
+            # groups differ in size (an ETH3D place holds 1 to 6 pairs): count the scenes, not the groups
+            group_side[(kind, g)] = "val" if held < val_share * sum(size.values()) else "train"
+            held += size[g] if group_side[(kind, g)] == "val" else 0
+    for s in new:
+        side[s.name] = group_side[(s.kind, s.group)]
+    return {k: [s.name for s in scenes if side.get(s.name) == k] for k in ("train", "val")}
 
 
 def weights_licence(kinds: set[str] | list[str]) -> str:

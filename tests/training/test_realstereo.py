@@ -13,6 +13,7 @@ import pytest
 
 from app.training.realstereo import (
     SPLIT_FILE,
+    extend_split,
     load_split,
     make_split,
     read_real_scene,
@@ -57,14 +58,18 @@ def test_a_scene_in_no_split_is_refused(fake_realstereo, tmp_path):
 @needs_real
 def test_committed_split_is_by_scene_and_reproducible():
     split = load_split()
-    assert make_split(REAL_ROOT) == split  # the file is what its documented recipe draws
+    assert extend_split(REAL_ROOT, make_split(REAL_ROOT)) == split  # the file is what its documented recipe draws
     scenes = {s.name: s for s in read_scene_table(REAL_ROOT)}
     assert set(split["train"]) | set(split["val"]) == set(scenes) and not set(split["train"]) & set(split["val"])
     groups = {side: {scenes[n].group for n in names} for side, names in split.items()}
     assert not groups["train"] & groups["val"]  # Teddy and Reindeer (two sizes each) sit on one side
     val = [scenes[n] for n in split["val"]]
     assert sum(s.name.startswith("kitti2012") for s in val) == 30
-    assert len({s.group for s in val if s.kind == "middlebury"}) == 4
+    # the four rooms of 17 December, and a quarter of the rooms and ETH3D pairs that came on 21 December
+    assert {"cones", "art", "laundry", "wood"} <= {s.group for s in val if s.kind == "middlebury"}
+    assert 6 <= sum(s.name.startswith(("middeval3", "middlebury2001_b", "middlebury2006_W")) for s in val) <= 12
+    eth3d = [s for s in val if s.kind == "eth3d"]
+    assert len(eth3d) >= 4 and {s.group for s in eth3d} < {s.group for s in scenes.values() if s.kind == "eth3d"}
     assert json.loads(SPLIT_FILE.read_text())["_about"]
 
 
@@ -80,3 +85,38 @@ def test_real_gt_reads_as_the_table_says():
         s = read_real_scene(REAL_ROOT, table[name])
         assert np.nanmin(s.disparity) == pytest.approx(float(rows[name]["dmin"]), abs=0.01)
         assert np.nanmax(s.disparity) == pytest.approx(float(rows[name]["dmax"]), abs=0.01)
+
+
+@pytest.mark.parametrize("name, kind, group", [
+    ("middeval3Q_ArtL", "middlebury", "art"), ("middlebury2005_Art_third", "middlebury", "art"),
+    ("middeval3Q_PlaytableP", "middlebury", "playtable"), ("middlebury2006_Baby3_third", "middlebury", "baby"),
+    ("middlebury2006_Wood2_half", "middlebury", "wood"), ("middlebury2001_barn2", "middlebury", "barn"),
+    ("middeval3H_Teddy", "middlebury", "teddy"), ("eth3d_delivery_area_3s", "eth3d", "delivery_area"),
+    ("eth3d_facade_1s", "eth3d", "facade"), ("kitti2012_000042", "kitti", "kitti2012_000042")])
+def test_a_physical_scene_is_one_group_whatever_its_size_variant_or_camera_pair(name, kind, group):
+    from app.training.realstereo import RealScene
+
+    scene = RealScene(name, "disp_left.png", 1.0, False)
+    assert (scene.kind, scene.group) == (kind, group)
+
+
+def test_extend_split_keeps_the_listed_scenes_and_puts_a_new_scene_beside_its_physical_scene(fake_realstereo, tmp_path):
+    table = (fake_realstereo / "scenes.tsv").read_text().splitlines()
+    header = table[0].split("\t")
+    rows = table[1:]
+
+    def row(scene: str) -> str:
+        values = dict(zip(header, rows[0].split("\t")))
+        values["scene"] = scene
+        return "\t".join(values[h] for h in header)
+
+    added = ["middeval3Q_Cones", "eth3d_terrains_1l", "eth3d_terrains_1s", "eth3d_facade_1s"]
+    (tmp_path / "scenes.tsv").write_text("\n".join(table + [row(n) for n in added]) + "\n")
+    old = load_split()
+    old = {k: [n for n in v if n in {r.split("\t")[0] for r in rows}] for k, v in old.items()}
+    new = extend_split(tmp_path, old, val_share=0.5)
+    assert set(old["train"]) <= set(new["train"]) and set(old["val"]) <= set(new["val"])
+    assert "middeval3Q_Cones" in new["val"]  # cones validates, so every size of it does
+    terrains = {side for side, names in new.items() for n in names if n.startswith("eth3d_terrains")}
+    assert len(terrains) == 1  # one place, one side
+    assert {n for names in new.values() for n in names} == {r.split("\t")[0] for r in rows} | set(added)
