@@ -19,7 +19,7 @@ from app.dataclass_io import config_from_dict
 from app.evaluation.metrics import MetricAccumulator
 from app.evaluation.runner import iter_dataset
 from app.fusion.classical_stereo import SgbmConfig, classical_stereo
-from app.fusion.surround import CompletionConfig, complete_surround
+from app.fusion.completion import CompletionConfig, complete_surround
 
 OLD = Path(__file__).resolve().parents[1] / "docs" / "prepared_cache_config.json"
 

@@ -18,7 +18,7 @@ import numpy as np
 from app.evaluation import MetricAccumulator
 from app.evaluation.metrics import pixel_errors
 from app.fusion.classical_stereo import SgbmConfig, classical_stereo
-from app.fusion.surround import CompletionConfig, GeodesicConfig, PlaneConfig, complete_surround
+from app.fusion.completion import CompletionConfig, GeodesicConfig, PlaneConfig, complete_surround
 from app.fusion.tune_real import realstereo_pairs
 from app.geometry import TeleWideRig
 

@@ -14,7 +14,7 @@ from dataclasses import replace
 import numpy as np
 
 from app.fusion.classical_stereo import SgbmConfig, classical_stereo, normalise_pair, sgbm_tele
-from app.fusion.surround import row_fill
+from app.fusion.completion import row_fill
 from app.geometry import TeleWideRig, tele_to_wide_frame
 
 

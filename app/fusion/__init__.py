@@ -6,7 +6,7 @@ from app.fusion.classical_stereo import SgbmConfig, classical_stereo
 from app.fusion.decision import Source, decision_select
 from app.fusion.seam import SeamConfig, smooth_seam
 from app.fusion.sparse import SparseConfig, sample_sparse, sample_sparse_random
-from app.fusion.surround import (
+from app.fusion.completion import (
                                  CompletionConfig,
                                  FgsFillConfig,
                                  GeodesicConfig,

@@ -23,7 +23,7 @@ import numpy as np
 
 from app.evaluation import MetricAccumulator
 from app.fusion.classical_stereo import SgbmConfig, classical_stereo
-from app.fusion.surround import (
+from app.fusion.completion import (
     CompletionConfig,
     FgsFillConfig,
     GeodesicConfig,

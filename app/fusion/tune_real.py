@@ -25,7 +25,7 @@ from pathlib import Path
 
 from app.evaluation import MetricAccumulator
 from app.fusion.classical_stereo import SgbmConfig, classical_stereo
-from app.fusion.surround import (
+from app.fusion.completion import (
     CompletionConfig,
     FgsFillConfig,
     GeodesicConfig,

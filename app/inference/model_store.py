@@ -44,7 +44,7 @@ class Preprocessing:
     maxdisp: the network's maximum disparity at the working size, in working pixels.
     input_multiple: H and W are padded to a multiple of this.
     prior_completion: for a network with a prior channel, the classical completion settings
-        (``app.fusion.surround.CompletionConfig`` as a dict) its prior was computed with in training, so
+        (``app.fusion.completion.CompletionConfig`` as a dict) its prior was computed with in training, so
         the pipeline feeds it the same prior even after the service's own ``prop`` settings change.
     """
 

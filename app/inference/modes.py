@@ -17,7 +17,7 @@ class StereoSource(str, Enum):
 # `prop`, which needs no trained model with stereo=classical and beats row fill on both kinds of real scene.
 DEFAULT_MODE = "auto"
 FALLBACK_MODE = "prop"
-# What `auto` runs: in a street scene (app.fusion.surround.street_scene), and elsewhere.
+# What `auto` runs: in a street scene (app.fusion.completion.street_scene), and elsewhere.
 AUTO_STREET_MODE = "full"
 AUTO_OTHER_MODE = "prop"
 

@@ -19,7 +19,7 @@ from app.fusion.classical_stereo import SgbmConfig, classical_stereo, stereo_reg
 from app.fusion.decision import Source, decision_select
 from app.fusion.seam import SeamConfig, smooth_seam
 from app.fusion.sparse import sample_sparse
-from app.fusion.surround import (
+from app.fusion.completion import (
     CompletionConfig,
     complete_surround,
     completion_from_record,

@@ -32,7 +32,7 @@ from tqdm import tqdm
 
 from app.dataclass_io import config_to_dict
 from app.fusion.classical_stereo import SgbmConfig, classical_stereo
-from app.fusion.surround import CompletionConfig, complete_surround
+from app.fusion.completion import CompletionConfig, complete_surround
 from app.geometry import tele_to_wide_frame
 from app.geometry.conventions import place_in_wide_frame
 from app.geometry.resample import resize_map

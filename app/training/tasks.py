@@ -13,7 +13,7 @@ import numpy as np
 import torch
 from torch import Tensor
 
-from app.fusion.surround import complete_surround, completion_from_record
+from app.fusion.completion import complete_surround, completion_from_record
 from app.geometry import TeleWideRig
 from app.nets.outputs import NetOutput
 from app.training.config import TrainConfig

@@ -161,7 +161,7 @@ def test_a_prior_channel_gets_the_completion_settings_it_was_trained_with(tiny_s
 
     import app.inference.pipeline as pl
     from app.dataclass_io import config_to_dict
-    from app.fusion.surround import CompletionConfig
+    from app.fusion.completion import CompletionConfig
     from app.inference.registry import latest_versions
 
     store = tmp_path / "store"

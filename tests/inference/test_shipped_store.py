@@ -9,7 +9,7 @@ import pytest
 
 from app.evaluation.metrics import MetricAccumulator
 from app.fusion.classical_stereo import classical_stereo
-from app.fusion.surround import row_fill
+from app.fusion.completion import row_fill
 from app.inference.modes import DEFAULT_MODE, FALLBACK_MODE
 from app.inference.pipeline import Pipeline, PipelineRequest
 from app.inference.registry import ModelRegistry

@@ -11,7 +11,7 @@ import pytest
 import torch
 
 from app.dataclass_io import config_to_dict
-from app.fusion.surround import CompletionConfig
+from app.fusion.completion import CompletionConfig
 from app.inference.model_store import Preprocessing, save_model
 from app.inference.pipeline import Pipeline, PipelineRequest
 from app.inference.registry import ModelRegistry

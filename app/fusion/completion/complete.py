@@ -1,0 +1,63 @@
+"""The entry point the pipeline calls: the centre kept, the rest filled by the method a
+:class:`~app.fusion.completion.config.CompletionConfig` names, then the FOV's holes closed."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from app.fusion.completion.band_planes import _background_planes
+from app.fusion.completion.config import CompletionConfig
+from app.fusion.completion.fgs import fgs_fill
+from app.fusion.completion.geodesic import geodesic_fill
+from app.fusion.completion.hidden_strip import _hidden_strip
+from app.fusion.completion.holes import fill_centre_holes
+from app.fusion.completion.maps import _check_centre, _check_wide, _keep_centre
+from app.fusion.completion.rows import row_fill
+from app.fusion.completion.street import _street
+from app.geometry import TeleWideRig
+
+
+def complete_surround(wide: np.ndarray, centre: np.ndarray, confidence: np.ndarray | None, rig: TeleWideRig,
+                      config: CompletionConfig = CompletionConfig()) -> tuple[np.ndarray, np.ndarray]:
+    """A dense full-FOV disparity map from a centre estimate, with the method of ``config``.
+
+    Valid centre pixels keep their value and confidence; every other pixel (the surround and the centre's
+    holes) is filled by the method, fitted and seeded on the measured pixels only; then, when
+    ``config.centre_holes`` is not 'method', the holes inside the tele FOV are replaced by :func:`fill_centre_holes`.
+
+    Args:
+        wide: (H, W, 3) uint8 RGB wide image, (H, W) = rig.wide_hw.
+        centre: (H, W) float disparity, wide px, NaN = no estimate (e.g. :func:`classical_stereo`'s output).
+        confidence: (H, W) in [0, 1] or None (1 wherever ``centre`` is finite).
+    Returns:
+        (disparity float32 (H, W), finite everywhere when the centre has enough valid pixels -- all NaN when
+         it has none; confidence float32 (H, W) in [0, 1]).
+    """
+    _check_wide(wide, rig)
+    d, c = _check_centre(centre, confidence, rig)
+    street = _street(d, c, rig, config.planes)
+    out, conf = _complete_with_method(wide, d, c, rig, config, street)
+    if config.centre_holes != "method":
+        # after the method, which fits its planes and seeds its fill on measured values only
+        closed, closed_conf = fill_centre_holes(
+            d, c, rig, config.decay_px, background=config.centre_holes == "background",
+            strip=_hidden_strip(street[1], rig, config.planes.street))
+        use = ~np.isfinite(d) & np.isfinite(closed)
+        out, conf = np.where(use, closed, out), np.where(use, closed_conf, conf)
+    return out.astype(np.float32), conf.astype(np.float32)
+
+
+def _complete_with_method(wide: np.ndarray, d: np.ndarray, c: np.ndarray, rig: TeleWideRig,
+                          config: CompletionConfig,
+                          street: tuple[np.ndarray | None, np.ndarray | None]) -> tuple[np.ndarray, np.ndarray]:
+    if config.method == "row":
+        return row_fill(d, rig, c, config.decay_px)
+    planes = _background_planes(d, c, rig, config.planes, street)
+    if not np.isfinite(planes).all():  # too few centre points for planes: the row fill always works
+        planes, _ = row_fill(d, rig, c, config.decay_px)
+    if config.method == "planes":
+        return _keep_centre(d, c, planes, config.plane_confidence)
+    if config.method == "geodesic":
+        return geodesic_fill(wide, d, rig, c, config.geodesic, planes, config.decay_px,
+                             config.plane_confidence)
+    return fgs_fill(wide, d, rig, c, config.fgs, planes, config.plane_confidence)
