@@ -44,7 +44,7 @@ class Preprocessing:
     maxdisp: the network's maximum disparity at the working size, in working pixels.
     input_multiple: H and W are padded to a multiple of this.
     prior_completion: for a network with a prior channel, the classical completion settings
-        (``app.fusion.surround.CompletionConfig`` as a dict) its prior was computed with in training, so
+        (``app.fusion.completion.CompletionConfig`` as a dict) its prior was computed with in training, so
         the pipeline feeds it the same prior even after the service's own ``prop`` settings change.
     scale_reference_px: for a network fed disparities, the scene scale (median measured disparity in the
         tele FOV, working px) its inputs are normalised to (:mod:`app.fusion.scale`); None feeds them as
