@@ -44,3 +44,17 @@ def anchor_factor(scale_work_px: float | None, reference_px: float | None) -> fl
     if scale_work_px is None or reference_px is None or not np.isfinite(scale_work_px) or scale_work_px <= 0:
         return 1.0
     return float(scale_work_px) / float(reference_px)
+
+
+# The share of a network's training scenes below the smallest scale it is trusted with: cross-validated on
+# 21 December (docs/evaluation.md), auto's street mode with the networks lost to prop on every scene whose
+# scale lay below the 5th percentile of the networks' training scenes (ETH3D's courtyards at 1-4 px) and
+# gained on the KITTI frames above it.
+SCALE_FLOOR_PERCENTILE = 5.0
+
+
+def scale_floor(scales: list[float]) -> float | None:
+    """The smallest scene scale a network is trusted with: the :data:`SCALE_FLOOR_PERCENTILE` th percentile
+    of its training scenes' measured scales (working px), None when none is known."""
+    finite = [s for s in scales if s is not None and np.isfinite(s)]
+    return float(np.percentile(finite, SCALE_FLOOR_PERCENTILE)) if finite else None

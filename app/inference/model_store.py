@@ -49,6 +49,9 @@ class Preprocessing:
     scale_reference_px: for a network fed disparities, the scene scale (median measured disparity in the
         tele FOV, working px) its inputs are normalised to (:mod:`app.fusion.scale`); None feeds them as
         measured.
+    min_scale_px: the smallest scene scale (working px) the network is trusted with, the 5th percentile of
+        its training scenes' (:func:`app.fusion.scale.scale_floor`); ``auto`` answers a scene below it
+        without the network. None: no floor.
     """
 
     work_width: int = 640
@@ -56,6 +59,7 @@ class Preprocessing:
     input_multiple: int = 32
     prior_completion: dict[str, Any] | None = None
     scale_reference_px: float | None = None
+    min_scale_px: float | None = None
 
 
 @dataclass(frozen=True)

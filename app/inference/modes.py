@@ -11,9 +11,9 @@ class StereoSource(str, Enum):
     classical = "classical"  # OpenCV StereoSGBM at tele resolution, T convention
 
 
-# The mode a request gets when it names none: `auto`, which answers a street scene with `full` (the shipped
-# networks are trained for streets) and every other scene with `prop`; it has the lowest mean of KITTI's and
-# Middlebury's D1 on the real validation split (README, accuracy), when full's models are loaded. Otherwise
+# The mode a request gets when it names none: `auto`, which answers a street scene at the networks' disparity
+# scale with `full` (the shipped networks are trained for streets) and every other scene with `prop`; chosen
+# by cross-validation over scene groups per kind (docs/evaluation.md), when full's models are loaded. Otherwise
 # `prop`, which needs no trained model with stereo=classical and beats row fill on both kinds of real scene.
 DEFAULT_MODE = "auto"
 FALLBACK_MODE = "prop"
@@ -67,8 +67,9 @@ FUSION_MODES: dict[str, FusionMode] = {m.name: m for m in (
                "in ds): the paper's best pipeline.", "MT-TW Fusion: + SHG + DS, Table VI",
                (MT_TW_SMNET, RGBD_SIDENET, SHG_FUSION), (RGBD_SIDENET, SHG_FUSION)),
     FusionMode("auto", "The default: full in a street scene (the ground plane in the tele FOV's bottom rows "
-               "reaches its horizon inside the picture), prop in every other scene (rooms, close-ups), where "
-               "the shipped networks, trained for streets, do worse than the classical completion. The "
-               "answer names the mode that ran.", "none (ours: MT-TW Fusion on streets, prop elsewhere)",
+               "reaches its horizon inside the picture) whose measured disparity scale the networks were trained "
+               "on, prop in every other scene (rooms, close-ups, small-baseline scenes), where the shipped "
+               "networks, trained for streets, do worse than the classical completion. The answer names the "
+               "mode that ran.", "none (ours: MT-TW Fusion on streets, prop elsewhere)",
                (MT_TW_SMNET, RGBD_SIDENET, SHG_FUSION), (RGBD_SIDENET, SHG_FUSION)),
 )}

@@ -29,10 +29,12 @@ from app.fusion.completion import (
     street_strip,
 )
 from app.geometry import TeleWideRig
+from app.geometry.work_grid import work_scale
 from app.inference.availability import ModeAvailability
 from app.inference.modes import (
     AUTO_OTHER_MODE,
     AUTO_STREET_MODE,
+    FUSION_MODES,
     MT_TW_SMNET,
     RGBD_SIDENET,
     SHG_FUSION,
@@ -113,6 +115,13 @@ class Pipeline(ModeAvailability):
             out[mode] = PipelineResult(est.disparity, est.confidence, resolved, StereoSource(request.stereo),
                                        tuple(run.models_used), dict(run.timings_ms))
         return out
+
+    def prop_variants(self, request: PipelineRequest, completions: dict[str, CompletionConfig]) -> dict[str, MapEstimate]:
+        """The ``prop`` answer of one pair under several completion settings, from one stereo run: what a
+        search over the completion's settings needs."""
+        run = _Run(self, replace(request, mode="prop"))
+        return {name: _select(run.centre, run.completion_with(config), run.rig, run.stereo_region)
+                for name, config in completions.items()}
 
     # Two runs reach every stage a request can use: the classical stereo, the completion and both fusion
     # networks (full, or prop when those networks are missing), and MT-TW-SMNet's two branches with the
@@ -283,10 +292,25 @@ class _Run:
 
     # -- modes ------------------------------------------------------------------------------------
     def resolved_mode(self, mode: str) -> str:
-        """The mode that answers a request for ``mode``: ``auto`` chooses by the scene, any other is itself."""
+        """The mode that answers a request for ``mode``: ``auto`` chooses by the scene, any other is itself.
+        ``auto`` runs its street mode in a street whose measured scale every network of that mode covers
+        (:attr:`covered_by_networks`), else the classical mode."""
         if mode != "auto":
             return mode
-        return AUTO_STREET_MODE if self.street else AUTO_OTHER_MODE
+        return AUTO_STREET_MODE if self.street and self.covered_by_networks(AUTO_STREET_MODE) else AUTO_OTHER_MODE
+
+    def covered_by_networks(self, mode: str) -> bool:
+        """Whether the scene's measured scale, at each network's working size, is at least the smallest scale
+        the network is trusted with (its manifest's ``min_scale_px``): below it, cross-validation found the
+        networks lost to the classical completion on every kind (docs/evaluation.md)."""
+        floors = [(pred.manifest.preprocessing.min_scale_px, pred) for pred in
+                  (self.p.registry.get(name) for name in FUSION_MODES[mode].models(StereoSource(self.req.stereo)))]
+        if all(floor is None for floor, _ in floors):
+            return True
+        scale = self.scale
+        return scale is not None and all(
+            floor is None or scale * work_scale(self.req.wide.shape[:2], pred.pre.work_width) >= floor
+            for floor, pred in floors)
 
     def mode_output(self, mode: str) -> MapEstimate:
         rig = self.rig

@@ -21,6 +21,7 @@ import numpy as np
 import torch
 from tqdm import tqdm
 
+from app.fusion.scale import scale_floor
 from app.inference.model_store import Preprocessing, load_network, save_model
 from app.inference.registry import latest_versions
 from app.nets.efficientnet_lite import PRETRAINED_SOURCE
@@ -72,6 +73,18 @@ class PreparedDataset:
 
     def __len__(self) -> int:
         return len(self.paths)
+
+    def measured_scales(self) -> list[float]:
+        """Each distinct sample's measured scale: SGBM's median disparity in the tele FOV, in the prepared
+        (working) px (:func:`app.fusion.scale.measured_scale`'s statistic); NaN where SGBM has none."""
+        out = []
+        for path in dict.fromkeys(self.paths):
+            z = load_prepared(path)
+            x0, y0, x1, y1 = z["tele_rect"]
+            fov = z["sgbm"][y0:y1, x0:x1]
+            fov = fov[np.isfinite(fov) & (fov > 0)]
+            out.append(float(np.median(fov)) if fov.size else float("nan"))
+        return out
 
     def item(self, i: int) -> dict[str, torch.Tensor]:
         path = self.paths[i]
@@ -390,11 +403,14 @@ def train(cfg: TrainConfig, resume: bool = False, max_minutes: float | None = No
         tmp.replace(ckpt)
 
     provenance = data_provenance(cfg, train_data)
+    # a network fed measured disparities learns their range: auto keeps it off scenes below that range
+    fed_disparities = cfg.architecture != "mt-tw-smnet" and cfg.data.source == "realstereo"
 
     def export(metrics: dict[str, float]) -> None:
         save_model(Path(cfg.store), cfg.name, cfg.version, net, cfg.architecture, cfg.profile, net_cfg,
                    Preprocessing(cfg.work_width, maxdisp, multiple, prior_completion=(
-                       check_cache_config(Path(d.cache_dir))["completion"] if _reads_completion(cfg, net_cfg) else None)),
+                       check_cache_config(Path(d.cache_dir))["completion"] if _reads_completion(cfg, net_cfg) else None),
+                       min_scale_px=scale_floor(train_data.measured_scales()) if fed_disparities else None),
                    training={"data": describe_data(cfg),
                              "steps": step, "batch_size": cfg.batch_size, "lr": cfg.lr, "loss": cfg.loss.kind,
                              "sparse_source": cfg.sparse_source, "seed": cfg.seed,

@@ -234,3 +234,46 @@ def test_stage_timings_do_not_count_one_stage_inside_another(pipeline, mode):
     stages = {k: v for k, v in result.timings_ms.items() if k != "pipeline"}
     assert "sgbm" in stages and "completion" in stages
     assert sum(stages.values()) <= result.timings_ms["pipeline"] * 1.001
+
+
+def _store_with_floor(tiny_store, tmp_path, floor: float):
+    """A copy of the tiny store whose disparity-fed networks trust only scenes of at least ``floor``."""
+    import json
+    import shutil
+
+    store = tmp_path / f"floor-{floor:g}"
+    shutil.copytree(tiny_store, store)
+    for manifest in store.glob("*/*/manifest.json"):
+        m = json.loads(manifest.read_text())
+        if m["name"] != MT_TW_SMNET:
+            m["preprocessing"]["min_scale_px"] = floor
+            manifest.write_text(json.dumps(m))
+    return store
+
+
+def test_auto_answers_a_street_below_the_networks_scale_floor_with_prop(tiny_store, tmp_path):
+    """The networks are trusted only at the disparity scales they were trained on (their manifest's
+    min_scale_px, working px): a street measured below it is answered by prop, one above it by full."""
+    from app.fusion.scale import measured_scale
+    from app.geometry.work_grid import work_scale
+
+    wide, tele, rig = _street_pair()
+    low = Pipeline(ModelRegistry.load(_store_with_floor(tiny_store, tmp_path, 1000.0)))
+    centre = low.run(PipelineRequest(wide, tele, rig, "sm", StereoSource.classical))
+    scale = measured_scale(centre.disparity, centre.confidence, rig) * work_scale(wide.shape[:2], 160)
+    assert 0.5 < scale < 1000.0
+    below = low.run(PipelineRequest(wide, tele, rig, "auto", StereoSource.classical))
+    assert below.mode == "prop" and below.models == ()
+    high = Pipeline(ModelRegistry.load(_store_with_floor(tiny_store, tmp_path, scale * 0.9)))
+    assert high.run(PipelineRequest(wide, tele, rig, "auto", StereoSource.classical)).mode == "full"
+    at = Pipeline(ModelRegistry.load(_store_with_floor(tiny_store, tmp_path, scale * 1.1)))
+    assert at.run(PipelineRequest(wide, tele, rig, "auto", StereoSource.classical)).mode == "prop"
+
+
+def test_run_modes_answers_several_modes_from_one_run_as_single_runs_do(pipeline, request_of):
+    modes = ["prop", "full", "auto", "side"]
+    together = pipeline.run_modes(request_of("prop", "classical"), modes)
+    for mode in modes:
+        alone = pipeline.run(request_of(mode, "classical"))
+        assert together[mode].mode == alone.mode
+        np.testing.assert_array_equal(together[mode].disparity, alone.disparity)

@@ -14,6 +14,8 @@ that has no centre estimate from the wide image and the centre estimate alone --
   edges, so objects cut by the tele border continue outward until their edge; beyond a geodesic distance
   cut-off the background planes are used.
 * :func:`fgs_fill` -- confidence-weighted Fast Global Smoother propagation (``FGS(d*c) / FGS(c)``).
+* :func:`segment_planes` -- outside a street, the regions of the wide image that the FOV measures continue
+  as their own planes over the method's fill, so the surround follows the picture instead of a ramp.
 * :func:`complete_surround` -- one of the above, chosen by a frozen :class:`CompletionConfig`: the entry
   point the pipeline calls.
 
@@ -22,6 +24,7 @@ All maps are float32 (H, W) disparities in wide pixels with NaN for "no estimate
 
 One idea per module, imports running down this list:
 
+* ``segments`` -- the wide image's regions and their planes (:class:`SegmentConfig`);
 * ``config`` -- the settings (:class:`CompletionConfig` and its parts) and :func:`completion_from_record`;
 * ``maps`` -- the input checks and how a fill is merged with the centre and a fallback;
 * ``rows`` -- the row fill; ``holes`` -- closing the holes inside the tele FOV (:func:`fill_centre_holes`);
@@ -53,9 +56,10 @@ from app.fusion.completion.hidden_strip import street_strip
 from app.fusion.completion.holes import fill_centre_holes
 from app.fusion.completion.plane_fit import fit_plane_robust
 from app.fusion.completion.rows import row_fill
+from app.fusion.completion.segments import SegmentConfig, segment_planes
 from app.fusion.completion.street import is_street, street_scene, street_sides
 
 __all__ = ["CENTRE_HOLES", "METHODS", "STREET_ADDED", "CompletionConfig", "FgsFillConfig", "GeodesicConfig",
-           "PlaneConfig", "StreetConfig", "background_planes", "complete_surround", "completion_from_record",
+           "PlaneConfig", "SegmentConfig", "StreetConfig", "background_planes", "complete_surround", "completion_from_record",
            "fgs_fill", "fill_centre_holes", "fit_plane_robust", "geodesic_fill", "geodesic_nearest",
-           "ground_plane", "is_street", "row_fill", "street_scene", "street_sides", "street_strip"]
+           "ground_plane", "is_street", "row_fill", "segment_planes", "street_scene", "street_sides", "street_strip"]

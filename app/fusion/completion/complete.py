@@ -13,6 +13,7 @@ from app.fusion.completion.hidden_strip import _hidden_strip
 from app.fusion.completion.holes import fill_centre_holes
 from app.fusion.completion.maps import _check_centre, _check_wide, _keep_centre
 from app.fusion.completion.rows import row_fill
+from app.fusion.completion.segments import segment_planes
 from app.fusion.completion.street import _street
 from app.geometry import TeleWideRig
 
@@ -37,6 +38,11 @@ def complete_surround(wide: np.ndarray, centre: np.ndarray, confidence: np.ndarr
     d, c = _check_centre(centre, confidence, rig)
     street = _street(d, c, rig, config.planes)
     out, conf = _complete_with_method(wide, d, c, rig, config, street)
+    if config.segments.enabled and street[1] is None:
+        # a street's sides are surfaces along the road that the image's regions cut across: on KITTI the
+        # segment planes lost to them; elsewhere they replace the method's ramp where a region is measured
+        planes = segment_planes(wide, d, c, rig, config.segments)
+        out = np.where(np.isfinite(planes), planes, out)
     if config.centre_holes != "method":
         # after the method, which fits its planes and seeds its fill on measured values only
         closed, closed_conf = fill_centre_holes(

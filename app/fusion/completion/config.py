@@ -6,6 +6,7 @@ from dataclasses import dataclass, field
 
 from app.dataclass_io import config_from_dict
 from app.errors import InvalidInput
+from app.fusion.completion.segments import SegmentConfig
 
 
 METHODS = ("row", "planes", "geodesic", "fgs")
@@ -162,6 +163,8 @@ class CompletionConfig:
         centre_holes: 'row' closes the holes inside the tele FOV with the nearest valid value in their row
             (:func:`fill_centre_holes`) before the method fills the rest; 'background' with the farther of
             the row's two neighbours, where it has both; 'method' leaves them to the method.
+        segments: outside a street, each region of the wide image measured inside the FOV continues as its
+            own plane (:mod:`app.fusion.completion.segments`) over the method's fill.
     """
 
     method: str = "geodesic"
@@ -171,6 +174,7 @@ class CompletionConfig:
     decay_px: float = 50.0
     plane_confidence: float = 0.1
     centre_holes: str = "background"
+    segments: SegmentConfig = field(default_factory=lambda: SegmentConfig(enabled=True))
 
     def __post_init__(self) -> None:
         if self.method not in METHODS:
@@ -192,8 +196,9 @@ def completion_from_record(record: dict) -> CompletionConfig:
     Records written before :class:`StreetConfig` existed hold no ``planes.street``; they were made without
     street sides, so those are off for them (the default would turn them on and feed such a model a prior
     it never saw). Likewise a street field added later (``STREET_ADDED``) reads, where a record lacks it,
-    as the value that reproduces the street sides the record was made with."""
+    as the value that reproduces the street sides the record was made with, and a record without
+    ``segments`` was made without segment planes."""
     planes = record.get("planes", {})
     street = {**STREET_ADDED, **planes.get("street", {"enabled": False})}
-    record = {**record, "planes": {**planes, "street": street}}
+    record = {"segments": {"enabled": False}, **record, "planes": {**planes, "street": street}}
     return config_from_dict(CompletionConfig, record)
