@@ -13,7 +13,7 @@ to send (so the server builds the same rig the pair was made with):
   paper's rig. No focal length is sent: Middlebury's depth needs its ``doffs`` term, which the API's
   ``depth = f * B / d`` does not model.
 
-Run ``python -m app.demo_examples`` after changing the scenes; the files are committed.
+Run ``python -m app demo-examples`` after changing the scenes; the files are committed.
 """
 
 from __future__ import annotations
@@ -83,11 +83,3 @@ def build_examples(out_dir: Path = EXAMPLES_DIR) -> list[dict]:
 def write_examples(out_dir: Path = EXAMPLES_DIR) -> None:
     for e in build_examples(out_dir):
         print(f"{e['key']}: zoom {e['zoom']:g}, tele_rect {e['tele_rect']}")
-
-
-if __name__ == "__main__":
-    import sys
-
-    from app.cli import main
-
-    raise SystemExit(main(["demo-examples", *sys.argv[1:]]))

@@ -1,6 +1,6 @@
 """Writes the API contract, ``openapi.yaml`` at the repository root, from the app itself.
 
-    python -m app openapi            # regenerate openapi.yaml (also: python -m app.api.export_openapi)
+    python -m app openapi            # regenerate openapi.yaml
     python -m app openapi --check    # exit 1 if openapi.yaml differs from the app
 """
 
@@ -41,9 +41,3 @@ def export(out: Path = OPENAPI_PATH, check: bool = False) -> int:
     out.write_text(text)
     print(f"wrote {out}")
     return 0
-
-
-if __name__ == "__main__":
-    from app.cli import main
-
-    raise SystemExit(main(["openapi", *sys.argv[1:]]))

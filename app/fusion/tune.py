@@ -254,11 +254,3 @@ def measure(n: int) -> None:
     moto = dataclasses.replace(SgbmConfig(), max_disparity_wide_px=MOTORCYCLE_MAX_DISP_PX)
     measure_table([motorcycle_pair()], moto, "Middlebury Motorcycle (500x741, tele = right centre crop)")
     time_completion()
-
-
-if __name__ == "__main__":
-    import sys
-
-    from app.cli import main
-
-    raise SystemExit(main(["tune", *sys.argv[1:]]))

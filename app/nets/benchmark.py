@@ -138,9 +138,3 @@ def main(runs: int = 5) -> None:
         fwd = forward_seconds(net, PAPER_FORWARD_HW, runs=1, warmup=0)
         print(f"{name:<18}{param_count(net):>10,}{fwd[0]:>10.3f}", flush=True)
     print(f"done; {_load()}")
-
-
-if __name__ == "__main__":
-    from app.cli import main as cli
-
-    raise SystemExit(cli(["bench-nets"]))

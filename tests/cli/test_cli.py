@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 from app import formats
-from app.cli import main
+from app.cli import build_parser, main
 
 
 @pytest.fixture
@@ -101,3 +101,12 @@ def test_prepare_writes_the_cache_a_train_config_reads(tmp_path):
     assert len(list((cache / "val").glob("*.npz"))) == 1
     assert main(["prepare", "--config", str(config), "--workers", "1"]) == 0  # complete: nothing to do
 
+
+
+def test_every_command_is_there_in_its_order():
+    """The commands README documents, in the order --help lists them (one module a group adds them)."""
+    parser = build_parser()
+    sub = next(a for a in parser._actions if a.dest == "command")
+    assert list(sub.choices) == ["predict", "bokeh", "serve", "synth", "train", "promote", "prepare", "evaluate",
+                                 "real-check", "openapi", "synth-preview", "synth-bench", "tune", "demo-examples",
+                                 "export", "bench-nets"]

@@ -1,0 +1,39 @@
+"""tune: the search for the classical pipeline's defaults, on synthetic or real data (docs/tuning.md)."""
+
+from __future__ import annotations
+
+import argparse
+from pathlib import Path
+
+
+def cmd_tune(args) -> int:
+    if args.what == "real":
+        from app.fusion import tune_real
+
+        if args.root is None:
+            raise SystemExit("error: tune real needs --root, the real stereo folder (e.g. ../shared/realstereo)")
+        workers = tune_real.default_workers()
+        if args.measure:
+            tune_real.measure_real(args.root, args.split, workers)
+        elif args.street:
+            tune_real.tune_street(args.root, workers)
+        else:
+            tune_real.tune_real(args.root, workers)
+        return 0
+    from app.fusion import tune
+
+    (tune.tune if args.what == "tune" else tune.measure)(args.n)
+    return 0
+
+
+def add_tune(sub: argparse._SubParsersAction) -> None:
+    p = sub.add_parser("tune", help="choose the classical SGBM/completion defaults on synthetic val data, or "
+                                    "measure them on the test split and Motorcycle (docs/tuning.md)")
+    p.add_argument("what", choices=("tune", "measure", "real"))
+    p.add_argument("--n", type=int, default=24, help="number of synthetic seeds")
+    p.add_argument("--root", type=Path, default=None, help="real: the real stereo folder")
+    p.add_argument("--measure", action="store_true", help="real: measure the defaults on a split")
+    p.add_argument("--split", choices=("train", "val"), default="val", help="real --measure: which split")
+    p.add_argument("--street", action="store_true",
+                   help="real: rounds 8-9 only, the street sides and the holes' fill from today's defaults")
+    p.set_defaults(func=cmd_tune)
