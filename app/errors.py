@@ -3,7 +3,7 @@ each class to one status code and a problem+json body."""
 
 from __future__ import annotations
 
-from app.geometry.rig import RigError
+from app.geometry.errors import RigError
 
 
 class TeleWideError(Exception):

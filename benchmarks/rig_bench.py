@@ -90,7 +90,7 @@ def load_pair(root: str | None, scene: str):
 
 
 def _errors(est, H_true: np.ndarray, tele_hw) -> dict[str, float]:
-    from app.geometry.tele_mapping import map_centre_scale_rotation, map_rect_px
+    from app.geometry.homography import map_centre_scale_rotation, map_rect_px
 
     _, s_true, r_true = map_centre_scale_rotation(H_true, tele_hw)
     t = map_rect_px(H_true, tele_hw)
@@ -126,7 +126,7 @@ def run_scene(job: dict) -> list[dict]:
     torch.set_num_threads(1)
     from app.evaluation.metrics import MetricAccumulator
     from app.geometry.rig_estimation import auto_rig, estimate_rig
-    from app.geometry.rig import RigUnreliable
+    from app.geometry.errors import RigUnreliable
     from app.geometry.tele_mapping import perturbed_map, rectified_rig, rectify_tele, render_tele, rig_tele_to_wide
     from app.inference.pipeline import PipelineRequest
 

@@ -1,11 +1,13 @@
-"""Pure geometry of a tele-wide rig: where the tele FOV lies (``rig``; its map at infinity and the
-rectifying warps, ``tele_mapping``; its estimate from the two images, ``rig_estimation``), the paper's two
+"""Pure geometry of a tele-wide rig: where the tele FOV lies (``rig``; the map at infinity as a matrix,
+``homography``; the maps of a rig and the rectifying warps, ``tele_mapping``; its estimate from the two
+images, ``rig_estimate`` and the package ``rig_estimation``; the rig's errors, ``errors``), the paper's two
 input conventions, disparity/depth conversion and exact pad/unpad. Everything here is numpy, OpenCV or
 torch arithmetic, no I/O."""
 
 from typing import Any
 
-from app.geometry.rig import TeleWideRig, RigError
+from app.geometry.errors import RigError
+from app.geometry.rig import TeleWideRig
 from app.geometry.depth import disparity_to_depth_m, depth_m_to_disparity
 
 __all__ = ["TeleWideRig", "RigError", "disparity_to_depth_m", "depth_m_to_disparity", "InputPadder"]

@@ -16,7 +16,8 @@ import cv2
 import numpy as np
 
 from app.geometry.resample import resize_map
-from app.geometry.rig import RigError, TeleWideRig
+from app.geometry.errors import RigError
+from app.geometry.rig import TeleWideRig
 
 
 def place_in_wide_frame(tele: np.ndarray, wide_hw: tuple[int, int],

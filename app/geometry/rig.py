@@ -13,18 +13,12 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
+from app.geometry.errors import RigError
+
 if TYPE_CHECKING:
-    from app.geometry.rig_estimation import RigEstimate
+    from app.geometry.rig_estimate import RigEstimate
 
 ASPECT_TOLERANCE = 0.01
-
-
-class RigError(ValueError):
-    """The wide image, the tele image and the rig description do not fit together."""
-
-
-class RigUnreliable(RigError):
-    """``rig=auto`` could not locate the tele well enough to trust it; the message says why and what to pass."""
 
 
 @dataclass(frozen=True)
@@ -35,7 +29,7 @@ class TeleWideRig:
         wide_hw: (H, W) of the wide image in pixels.
         tele_rect: (x0, y0, x1, y1) of the tele FOV in wide pixels, half-open, inside the wide frame.
         tele_hw: (h, w) of the tele image in tele pixels.
-        estimate: the :class:`~app.geometry.rig_estimation.RigEstimate` this rig was rectified from
+        estimate: the :class:`~app.geometry.rig_estimate.RigEstimate` this rig was rectified from
             (``rig=auto``), else None; not part of the rig's identity (equality ignores it).
     """
 

@@ -11,7 +11,8 @@ import numpy as np
 import pytest
 
 from app.evaluation.metrics import evaluate_map
-from app.geometry.tele_mapping import map_centre_scale_rotation, map_rect_px, perturbed_map, render_tele
+from app.geometry.homography import map_centre_scale_rotation, map_rect_px
+from app.geometry.tele_mapping import perturbed_map, render_tele
 from app.formats import encode_png_rgb
 from helpers import assert_problem, files
 

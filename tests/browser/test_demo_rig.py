@@ -11,7 +11,8 @@ from demo_helpers import Demo
 from test_demo_errors import assert_not_stuck, upload
 
 from app.formats import encode_png_rgb
-from app.geometry.tele_mapping import map_corners_px, perturbed_map, render_tele
+from app.geometry.homography import map_corners_px
+from app.geometry.tele_mapping import perturbed_map, render_tele
 
 pytestmark = pytest.mark.browser
 

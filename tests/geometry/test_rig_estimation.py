@@ -10,11 +10,12 @@ import numpy as np
 import pytest
 
 from app.geometry import RigError, TeleWideRig
-from app.geometry.rig import RigUnreliable
-from app.geometry.rig_estimation import (RigEstimationConfig, _infinity_shift_px, auto_rig, estimate_rig,
-                                         require_reliable, resolve_rig)
-from app.geometry.tele_mapping import (apply_map, map_centre_scale_rotation, map_rect_px, perturbed_map,
-                                       render_tele, rig_tele_to_wide, tele_centre_px)
+from app.geometry.errors import RigUnreliable
+from app.geometry.homography import apply_map, map_centre_scale_rotation, map_rect_px, tele_centre_px
+from app.geometry.rig_estimation import (RigEstimationConfig, auto_rig, estimate_rig, require_reliable,
+                                         resolve_rig)
+from app.geometry.rig_estimation.fitting import _infinity_shift_px
+from app.geometry.tele_mapping import perturbed_map, render_tele, rig_tele_to_wide
 
 REALSTEREO = Path(__file__).resolve().parents[3] / "shared" / "realstereo"
 

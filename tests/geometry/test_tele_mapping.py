@@ -6,24 +6,14 @@ import numpy as np
 import pytest
 
 from app.geometry import TeleWideRig, tele_to_wide_frame
-from app.geometry.tele_mapping import (apply_map, map_centre_scale_rotation, map_corners_px, map_rect_px,
-                                       perturbed_map, rectified_rig, rectify_tele, render_tele, rig_tele_to_wide,
-                                       similarity_tele_to_wide)
+from app.geometry.homography import apply_map, map_corners_px, map_rect_px
+from app.geometry.tele_mapping import perturbed_map, rectified_rig, rectify_tele, render_tele, rig_tele_to_wide
 
 
 def _texture(hw, seed=0):
     rng = np.random.default_rng(seed)
     small = rng.integers(0, 255, (hw[0] // 3 + 1, hw[1] // 3 + 1, 3), dtype=np.uint8)
     return cv2.resize(small, (hw[1], hw[0]), interpolation=cv2.INTER_CUBIC)
-
-
-def test_similarity_parameters_round_trip():
-    H = similarity_tele_to_wide((400.25, 180.5), 0.51, -0.7, (250, 600))
-    (cx, cy), s, rot = map_centre_scale_rotation(H, (250, 600))
-    assert (cx, cy) == pytest.approx((400.25, 180.5)) and s == pytest.approx(0.51) and rot == pytest.approx(-0.7)
-    # positive roll turns the tele's rows clockwise on screen: its right end lands lower in the wide image
-    _, y = apply_map(similarity_tele_to_wide((0, 0), 1.0, 1.0, (10, 10)), np.array([0.0, 9.0]), np.array([4.5, 4.5]))
-    assert y[1] > y[0]
 
 
 def test_a_rig_map_is_the_resize_the_w_convention_does():
