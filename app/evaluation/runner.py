@@ -177,7 +177,7 @@ def write_cards(rows: list[dict], store: Path, command: str) -> None:
     from dataclasses import replace
 
     from app.inference.model_store import read_manifest, write_manifest
-    from app.inference.registry import latest_versions
+    from app.inference.model_store import latest_versions
 
     for name, vdir in latest_versions(store).items():
         mine = [r for r in rows if "/" in r["method"]

@@ -89,6 +89,22 @@ def sha256_file(path: Path) -> str:
     return h.hexdigest()
 
 
+def _version_key(v: str) -> tuple:
+    return tuple(int(p) if p.isdigit() else p for p in v.lstrip("v").replace("-", ".").split("."))
+
+
+def latest_versions(store: Path) -> dict[str, Path]:
+    """name -> folder of its highest version, for every model folder in the store."""
+    found: dict[str, Path] = {}
+    if not store.is_dir():
+        return found
+    for name_dir in sorted(p for p in store.iterdir() if p.is_dir()):
+        versions = [p for p in name_dir.iterdir() if p.is_dir() and (p / "manifest.json").is_file()]
+        if versions:
+            found[name_dir.name] = max(versions, key=lambda p: _version_key(p.name))
+    return found
+
+
 def read_manifest(version_dir: Path) -> Manifest:
     path = version_dir / MANIFEST_FILE
     try:

@@ -407,9 +407,8 @@ def export_store(store: Path, out: Path | None, names: list[str] | None = None,
     """``python -m app export onnx``: the newest version of every model (or of ``names``) of ``store``, to
     ``out/<name>/<version>/onnx/`` (``out`` = the store itself ships them with the model), or into the
     cache the service reads when ``out`` is None."""
-    from app.inference.model_store import load_network
+    from app.inference.model_store import latest_versions, load_network
     from app.inference.onnx_files import default_cache
-    from app.inference.registry import latest_versions
 
     found = latest_versions(Path(store))
     unknown = sorted(set(names or []) - set(found))

@@ -18,7 +18,8 @@ from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
 from app.errors import ModelIntegrityError
-from app.inference.model_store import Manifest, load_network, read_manifest, verify_weights
+from app.inference.model_store import (Manifest, latest_versions, load_network, read_manifest,
+                                       verify_weights)
 
 if TYPE_CHECKING:
     from app.inference.predictor import Predictor
@@ -43,22 +44,6 @@ class ModelCard:
     @property
     def tag(self) -> str:
         return f"{self.name}@{self.version}"
-
-
-def _version_key(v: str) -> tuple:
-    return tuple(int(p) if p.isdigit() else p for p in v.lstrip("v").replace("-", ".").split("."))
-
-
-def latest_versions(store: Path) -> dict[str, Path]:
-    """name -> folder of its highest version, for every model folder in the store."""
-    found: dict[str, Path] = {}
-    if not store.is_dir():
-        return found
-    for name_dir in sorted(p for p in store.iterdir() if p.is_dir()):
-        versions = [p for p in name_dir.iterdir() if p.is_dir() and (p / "manifest.json").is_file()]
-        if versions:
-            found[name_dir.name] = max(versions, key=lambda p: _version_key(p.name))
-    return found
 
 
 class ModelRegistry:

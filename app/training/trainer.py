@@ -21,8 +21,7 @@ import numpy as np
 import torch
 from tqdm import tqdm
 
-from app.inference.model_store import Preprocessing, load_network, save_model
-from app.inference.registry import latest_versions
+from app.inference.model_store import Preprocessing, latest_versions, load_network, save_model
 from app.nets.efficientnet_lite import PRETRAINED_SOURCE
 from app.nets.registry import build_network, network_config
 from app.training import losses

@@ -4,8 +4,7 @@ import json
 import shutil
 
 from app.cli import main
-from app.inference.model_store import read_manifest
-from app.inference.registry import latest_versions
+from app.inference.model_store import latest_versions, read_manifest
 
 
 def test_evaluate_reports_baselines_and_modes_and_writes_cards(tiny_store, tmp_path, capsys):

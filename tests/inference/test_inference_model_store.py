@@ -7,8 +7,8 @@ import pytest
 import torch
 
 from app.errors import ModelIntegrityError
-from app.inference.model_store import load_network, promote, read_manifest
-from app.inference.registry import ModelRegistry, latest_versions
+from app.inference.model_store import latest_versions, load_network, promote, read_manifest
+from app.inference.registry import ModelRegistry
 
 
 def test_every_tiny_model_loads_with_its_card(tiny_store):

@@ -162,7 +162,7 @@ def test_a_prior_channel_gets_the_completion_settings_it_was_trained_with(tiny_s
     import app.inference.pipeline as pl
     from app.dataclass_io import config_to_dict
     from app.fusion.completion import CompletionConfig
-    from app.inference.registry import latest_versions
+    from app.inference.model_store import latest_versions
 
     store = tmp_path / "store"
     shutil.copytree(tiny_store, store)

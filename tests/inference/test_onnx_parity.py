@@ -20,11 +20,12 @@ import torch
 
 from app.evaluation.metrics import evaluate_map
 from app.inference.engines import OnnxMTTWSMNet
+from app.inference.model_store import latest_versions
 from app.inference.modes import MT_TW_SMNET, RGBD_SIDENET, SHG_FUSION
 from app.inference.onnx_export import TOLERANCE_PX, check_inputs, size_limits
 from app.inference.onnx_files import FORMAT, OPSET, find_bundle, read_bundle, sha256_file, shipped_dir
 from app.inference.pipeline import Pipeline, PipelineRequest
-from app.inference.registry import ModelRegistry, latest_versions
+from app.inference.registry import ModelRegistry
 from app.training.datasets import motorcycle_sample
 
 STORE = Path(__file__).resolve().parents[2] / "model_store"

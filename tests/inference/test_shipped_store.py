@@ -35,7 +35,7 @@ def test_every_shipped_model_ships_its_onnx_graphs_for_these_weights():
     backend serves without exporting. A retrained model without a fresh export fails here."""
     from app.inference.model_store import read_manifest
     from app.inference.onnx_files import read_bundle, shipped_dir
-    from app.inference.registry import latest_versions
+    from app.inference.model_store import latest_versions
 
     for name, vdir in latest_versions(STORE).items():
         m = read_manifest(vdir)

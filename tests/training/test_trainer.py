@@ -8,7 +8,8 @@ import pytest
 import torch
 from safetensors.torch import load_file
 
-from app.inference.registry import ModelRegistry, latest_versions
+from app.inference.model_store import latest_versions
+from app.inference.registry import ModelRegistry
 from app.nets.registry import build_network
 from app.training.config import DataConfig, LossConfig, TrainConfig, load_train_config
 from app.training.prepared import prepare_split
