@@ -14,6 +14,7 @@
     python -m app export onnx [--model NAME] [--out DIR]  ONNX graphs + manifests (docs/onnx.md)
     python -m app tune tune|measure [--n 24]         the classical defaults (docs/tuning.md)
     python -m app tune real --root DIR [--measure [--split train|val] | --street]   the classical defaults, real data
+    python -m app tune cv --root DIR [--search completion|modes] [--out F.jsonl]   cross-validated choices per kind
 
 One module a command group, each with its commands' ``add_<command>`` (the parser) and ``cmd_<command>``
 (the work, importing what it needs when it runs): ``pair`` (predict, bokeh), ``serve``, ``synth`` (synth,

@@ -7,6 +7,17 @@ from pathlib import Path
 
 
 def cmd_tune(args) -> int:
+    if args.what == "cv":
+        from app.fusion import tune_cv
+
+        if args.root is None:
+            raise SystemExit("error: tune cv needs --root, the real stereo folder (e.g. ../shared/realstereo)")
+        out = args.out or Path("runs/cv") / f"{args.search}.jsonl"
+        if args.search == "completion":
+            print(tune_cv.search_completion(args.root, out))
+        else:
+            print(tune_cv.search_modes(args.root, out, args.store))
+        return 0
     if args.what == "real":
         from app.fusion import tune_real
 
@@ -29,11 +40,16 @@ def cmd_tune(args) -> int:
 def add_tune(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser("tune", help="choose the classical SGBM/completion defaults on synthetic val data, or "
                                     "measure them on the test split and Motorcycle (docs/tuning.md)")
-    p.add_argument("what", choices=("tune", "measure", "real"))
+    p.add_argument("what", choices=("tune", "measure", "real", "cv"))
     p.add_argument("--n", type=int, default=24, help="number of synthetic seeds")
     p.add_argument("--root", type=Path, default=None, help="real: the real stereo folder")
     p.add_argument("--measure", action="store_true", help="real: measure the defaults on a split")
     p.add_argument("--split", choices=("train", "val"), default="val", help="real --measure: which split")
     p.add_argument("--street", action="store_true",
                    help="real: rounds 8-9 only, the street sides and the holes' fill from today's defaults")
+    p.add_argument("--search", choices=("completion", "modes"), default="completion",
+                   help="cv: score the completion's candidates (no network) or the modes and auto's rule")
+    p.add_argument("--out", type=Path, default=None,
+                   help="cv: the per-scene scores (JSON lines; a rerun resumes), default runs/cv/SEARCH.jsonl")
+    p.add_argument("--store", type=Path, default=Path("model_store"), help="cv --search modes: the model store")
     p.set_defaults(func=cmd_tune)

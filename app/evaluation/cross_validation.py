@@ -199,28 +199,3 @@ __all__ = ["DEFAULT_FOLDS", "SceneScore", "apply_rule", "assign_folds", "fold_su
            "format_summary_table", "load_scores", "nested_selection", "objective", "save_scores",
            "scene_counts", "score_scenes"]
 
-
-def realstereo_scores(root: str | Path, pipeline, modes: tuple[str, ...] = ("prop", "full", "auto"),
-                      stereo: str = "classical", kinds: tuple[str, ...] | None = None,
-                      baselines: bool = True) -> list[SceneScore]:
-    """Scores of ``modes`` (one pipeline run per scene) and the row-fill baseline on every real scene of
-    the folder. A scene's features: ``street`` (1 when ``auto`` would run its street mode) and
-    ``fov_scale_px`` (the median measured disparity in the tele FOV, wide px)."""
-    from app.evaluation.baselines import sgbm_row_fill
-    from app.inference.modes import StereoSource
-    from app.inference.pipeline import PipelineRequest
-    from app.training.realstereo import REAL_KINDS, iter_realstereo
-
-    scores = []
-    for s in iter_realstereo(root, "all", kinds or REAL_KINDS):
-        results = pipeline.run_modes(PipelineRequest(s.wide, s.tele, s.rig, modes[0], StereoSource(stereo)),
-                                     list(dict.fromkeys(modes + ("auto", "prop"))))
-        maps = {m: results[m].disparity for m in modes}
-        if baselines:
-            maps["rowfill"] = sgbm_row_fill(s.wide, s.tele, s.rig)
-        prop = results["prop"]
-        fov = s.rig.tele_mask() & (prop.confidence > 0) & np.isfinite(prop.disparity)
-        feats = {"street": float(results["auto"].mode != "prop"),
-                 "fov_scale_px": float(np.median(prop.disparity[fov])) if fov.any() else float("nan")}
-        scores += score_scenes([s], lambda _s, m=maps: m, lambda _s, f=feats: f)
-    return scores

@@ -162,7 +162,10 @@ def format_report(rows: list[dict], command: str) -> str:
     parts = ["# Evaluation", "", "Written by `python -m app evaluate`; reproduce with", "", "```bash", command, "```", "",
              "D1: % of labelled pixels with |d - gt| > 3 px and > 5 % of gt (a pixel without an estimate is wrong); "
              "EPE in wide pixels. cen = tele FOV, sur = the rest of the wide image. `mode/stereo` rows are fusion "
-             "modes; the others are the classical baselines.", ""]
+             "modes; the others are the classical baselines.", "",
+             "These tables measure one fixed split. The choices (the completion's settings, the default mode, "
+             "`auto`'s rule) are made by cross-validation over scene groups, per kind: "
+             "[cross_validation.md](cross_validation.md) (`python -m app tune cv`).", ""]
     for dataset in dict.fromkeys(r["dataset"] for r in rows):
         mine = [r for r in rows if r["dataset"] == dataset]
         parts += [f"## {dataset} ({mine[0]['samples']} samples)", "", format_table(mine), ""]

@@ -1,24 +1,35 @@
-"""Completion settings chosen by cross-validation over scene groups, scored per kind.
+"""Choices made by cross-validation over scene groups of the real stereo folder, scored per kind.
 
-    python -m app tune cv --root ../shared/realstereo --out runs/cv/completion.jsonl
+    python -m app tune cv --root ../shared/realstereo --search completion   # the completion's segment planes
+    python -m app tune cv --root ../shared/realstereo --search modes        # prop, full and auto's rule
 
-Each candidate is a named :class:`CompletionConfig`; every real scene (KITTI streets, Middlebury rooms,
-ETH3D) is answered by ``prop`` under every candidate from one SGBM run (:meth:`Pipeline.prop_variants`),
-and the per-scene counts go to a JSON-lines file as they come, so an interrupted search resumes where it
-stopped. The report is :mod:`app.evaluation.cross_validation`'s: each candidate's D1 per kind with the
+Every real scene (KITTI streets, Middlebury rooms, ETH3D) is answered by every candidate, and its
+per-region counts go to a JSON-lines file as they come (``--out``), so an interrupted search resumes where
+it stopped. The report is :mod:`app.evaluation.cross_validation`'s: each candidate's D1 per kind with the
 spread over folds, and the candidate a nested selection picks per fold with what that choice reaches on
 the folds it did not see.
+
+* ``completion``: ``prop`` under each candidate :class:`CompletionConfig`, from one SGBM run per scene
+  (:meth:`Pipeline.prop_variants`); no network.
+* ``modes``: ``prop``, ``full`` and ``auto`` with the shipped networks, and the row-fill baseline. The
+  networks were trained on the train split, so the modes that run them are scored only on the scenes
+  their manifests do not name as training scenes; the rule candidates for ``auto`` are read off the scene
+  features (the street test, the measured scale) without running anything again.
 """
 
 from __future__ import annotations
 
 import json
 import time
-from dataclasses import replace
+from collections.abc import Callable
+from dataclasses import asdict, replace
 from pathlib import Path
+
+import numpy as np
 
 from app.evaluation.cross_validation import (
     SceneScore,
+    apply_rule,
     assign_folds,
     fold_summary,
     format_summary_table,
@@ -28,11 +39,13 @@ from app.evaluation.cross_validation import (
 )
 from app.fusion.completion import CompletionConfig, SegmentConfig
 
+SEARCHES = ("completion", "modes")
+
 
 def segment_candidates(base: CompletionConfig = CompletionConfig()) -> dict[str, CompletionConfig]:
-    """The segment-plane search of 21 December: off, and the region scale, share and clip around it."""
-    off = replace(base, segments=replace(base.segments, enabled=False))
-    out = {"segments off": off}
+    """The segment-plane search of 21 December: off, and the region scale, share and clip around it (the
+    candidates differ from ``base`` in their segments only)."""
+    out = {"segments off": replace(base, segments=replace(base.segments, enabled=False))}
     for k in (100.0, 300.0):
         for share in (0.02, 0.1):
             for clip in (1.2, 1.5):
@@ -41,38 +54,114 @@ def segment_candidates(base: CompletionConfig = CompletionConfig()) -> dict[str,
     return out
 
 
-def score_candidates(root: str | Path, candidates: dict[str, CompletionConfig], out: str | Path,
-                     kinds: tuple[str, ...] | None = None) -> list[SceneScore]:
-    """Scores every candidate on every real scene, appending to ``out`` and skipping what it holds."""
-    from app.inference.modes import StereoSource
-    from app.inference.pipeline import Pipeline, PipelineRequest
-    from app.inference.registry import ModelRegistry
+def street_floor_candidates(base: CompletionConfig = CompletionConfig()) -> dict[str, CompletionConfig]:
+    """The second stage, on today's segment planes: the smallest measured scale (wide px) at which a scene
+    may be a street to the street sides."""
+    street = base.planes.street
+    return {f"street floor {floor:g} px": replace(base, planes=replace(base.planes, street=replace(
+        street, min_scale_px=floor))) for floor in (0.0, 2.0, 4.0, 6.0, 8.0)}
+
+
+def score_real(root: str | Path, out: str | Path, names: list[str],
+               answer: Callable[[object, list[str]], tuple[dict[str, np.ndarray], dict[str, float]]],
+               kinds: tuple[str, ...] | None = None) -> list[SceneScore]:
+    """Scores ``names`` on every real scene: ``answer(sample, todo)`` gives ``({name: (H, W) disparity},
+    features)`` for the names ``todo`` that ``out`` does not hold yet for that scene; the scores are appended
+    to ``out`` scene by scene."""
     from app.training.realstereo import REAL_KINDS, iter_realstereo
 
     out = Path(out)
     done = {(s.scene, s.method) for s in load_scores(out)} if out.exists() else set()
     out.parent.mkdir(parents=True, exist_ok=True)
-    pipeline = Pipeline(ModelRegistry.empty())  # prop needs no network
     t0 = time.time()
     with open(out, "a") as f:
         for i, s in enumerate(iter_realstereo(root, "all", kinds or REAL_KINDS)):
-            todo = {n: c for n, c in candidates.items() if (s.name, n) not in done}
+            todo = [n for n in names if (s.name, n) not in done]
             if not todo:
                 continue
-            maps = pipeline.prop_variants(PipelineRequest(s.wide, s.tele, s.rig, "prop", StereoSource.classical), todo)
-            for name, est in maps.items():
+            maps, features = answer(s, todo)
+            for name in todo:
                 score = SceneScore(s.name, s.meta["kind"], s.meta["group"], name,
-                                   scene_counts(est.disparity, s.disparity, s.rig))
-                f.write(json.dumps(score.__dict__) + "\n")
+                                   scene_counts(maps[name], s.disparity, s.rig), features)
+                f.write(json.dumps(asdict(score)) + "\n")
             f.flush()
             print(f"{i + 1} scenes, {time.time() - t0:.0f} s: {s.name}", flush=True)
-    return load_scores(out)
+    return [s for s in load_scores(out) if s.method in names]
 
 
-def report(scores: list[SceneScore], candidates: list[str]) -> str:
+def search_completion(root: str | Path, out: str | Path) -> str:
+    """Scores the segment-plane candidates, then the street floor's on today's segment planes; returns one
+    report per stage."""
+    from app.inference.modes import StereoSource
+    from app.inference.pipeline import Pipeline, PipelineRequest
+    from app.inference.registry import ModelRegistry
+
+    stages = [segment_candidates(), street_floor_candidates()]
+    candidates = {n: c for stage in stages for n, c in stage.items()}
+    pipeline = Pipeline(ModelRegistry.empty())  # prop needs no network
+
+    def answer(s, todo):
+        maps = pipeline.prop_variants(PipelineRequest(s.wide, s.tele, s.rig, "prop", StereoSource.classical),
+                                      {n: candidates[n] for n in todo})
+        return {n: est.disparity for n, est in maps.items()}, {}
+
+    scores = score_real(root, out, list(candidates), answer)
+    return "\n".join(report(scores, {n: n for n in stage}) for stage in stages)
+
+
+def search_modes(root: str | Path, out: str | Path, store: Path) -> str:
+    """Scores prop, full, auto and row fill with the shipped networks, and auto's rule candidates, on the
+    scenes the networks did not train on; returns the report."""
+    from app.evaluation.baselines import sgbm_row_fill
+    from app.inference.modes import AUTO_STREET_MODE, RGBD_SIDENET, StereoSource
+    from app.inference.pipeline import Pipeline, PipelineRequest
+    from app.inference.registry import ModelRegistry
+
+    registry = ModelRegistry.load(store)
+    pipeline = Pipeline(registry)
+    trained = set(registry.get(RGBD_SIDENET).manifest.training.get("scenes", []))
+    floor = registry.get(RGBD_SIDENET).manifest.preprocessing.min_scale_px
+    work_width = registry.get(RGBD_SIDENET).manifest.preprocessing.work_width
+    modes = ["prop", AUTO_STREET_MODE, "auto"]
+
+    def answer(s, todo):
+        results = pipeline.run_modes(PipelineRequest(s.wide, s.tele, s.rig, "prop", StereoSource.classical), modes)
+        maps = {m: results[m].disparity for m in modes} | {"rowfill": sgbm_row_fill(s.wide, s.tele, s.rig)}
+        prop = results["prop"]
+        fov = s.rig.tele_mask() & (prop.confidence > 0) & np.isfinite(prop.disparity) & (prop.disparity > 0)
+        scale = float(np.median(prop.disparity[fov])) if fov.any() else float("nan")
+        return maps, {"street": float(_is_street(pipeline, s)), "fov_scale_px": scale,
+                      "work_scale_px": scale * work_width / s.wide.shape[1]}
+
+    scores = score_real(root, out, modes + ["rowfill"], answer)
+    held_out = [s for s in scores if s.scene not in trained]
+
+    def gate(min_scale: float | None):
+        def rule(s: SceneScore) -> str:
+            ok = s.features["street"] and (min_scale is None or s.features["work_scale_px"] >= min_scale)
+            return AUTO_STREET_MODE if ok else "prop"
+        return rule
+
+    candidates: dict = {"prop": "prop", "rowfill": "rowfill", "full": AUTO_STREET_MODE,
+                        "street: full (no scale floor)": gate(None)}
+    if floor is not None:
+        candidates[f"street at >= {floor:g} working px: full (auto)"] = gate(floor)
+    return report(held_out, candidates)
+
+
+def _is_street(pipeline, s) -> bool:
+    """Whether the street test passes (what auto reads before its scale floor)."""
+    from app.fusion.completion import street_scene
+    from app.fusion.classical_stereo import classical_stereo
+
+    centre, conf = classical_stereo(s.wide, s.tele, s.rig, pipeline.classical)
+    return street_scene(centre, conf, s.rig, pipeline.surround.planes)
+
+
+def report(scores: list[SceneScore], candidates: dict) -> str:
     """The per-candidate table and the nested selection's choice and held-out figures."""
     fold_of = assign_folds(scores)
-    rows = {n: fold_summary([s for s in scores if s.method == n], fold_of) for n in candidates}
-    picked = nested_selection(scores, {n: n for n in candidates}, fold_of)
+    rows = {n: fold_summary(apply_rule(scores, rule, n), fold_of) for n, rule in candidates.items()}
+    picked = nested_selection(scores, candidates, fold_of)
     rows["nested choice (held-out folds)"] = picked["summary"]
-    return (format_summary_table(rows) + "\n\nchosen per fold: " + ", ".join(picked["chosen"]) + "\n")
+    return format_summary_table(rows) + "\n\nchosen per fold: " + ", ".join(picked["chosen"]) + "\n"

@@ -48,6 +48,8 @@ class StreetConfig:
             constant instead.
         smooth_rows: each row's continuation (its value at the FOV's edge and its slope) is the running
             median over this fraction of the FOV's rows centred on it; 0 takes each row alone.
+        min_scale_px: a scene whose measured scale (the FOV's median disparity, px of the map the completion
+            runs on) is below this is no street to the sides (0: any scale).
     """
 
     enabled: bool = True
@@ -57,10 +59,11 @@ class StreetConfig:
     down_to_ground: bool = True
     hidden_strip: bool = True
     smooth_rows: float = 0.2
+    min_scale_px: float = 0.0
 
     def __post_init__(self) -> None:
         if not (self.edge_matches >= 1 and self.road_tol_px >= 0 and len(self.horizon) == 2
-                and 0 <= self.smooth_rows <= 1
+                and 0 <= self.smooth_rows <= 1 and self.min_scale_px >= 0
                 and 0 <= self.horizon[0] <= self.horizon[1] <= 1):
             raise InvalidInput(f"invalid street config {self}")
 
@@ -174,7 +177,9 @@ class CompletionConfig:
     decay_px: float = 50.0
     plane_confidence: float = 0.1
     centre_holes: str = "background"
-    segments: SegmentConfig = field(default_factory=lambda: SegmentConfig(enabled=True))
+    # chosen by cross-validation over scene groups (python -m app tune cv --search completion, docs/tuning.md)
+    segments: SegmentConfig = field(default_factory=lambda: SegmentConfig(enabled=True, k=100.0, min_fraction=0.02,
+                                                                          clip=1.2))
 
     def __post_init__(self) -> None:
         if self.method not in METHODS:
@@ -187,7 +192,7 @@ class CompletionConfig:
 
 # StreetConfig fields added after street sides first shipped (RGBD-SHG-SIDENet and SHG-Fusion 0.6.0), with
 # the value that turns each off
-STREET_ADDED = {"hidden_strip": False, "smooth_rows": 0.0}
+STREET_ADDED = {"hidden_strip": False, "smooth_rows": 0.0, "min_scale_px": 0.0}
 
 
 def completion_from_record(record: dict) -> CompletionConfig:

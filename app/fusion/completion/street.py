@@ -9,6 +9,7 @@ from numpy.lib.stride_tricks import sliding_window_view
 from app.fusion.completion.config import PlaneConfig, StreetConfig
 from app.fusion.completion.ground import ground_plane
 from app.fusion.completion.maps import _check_centre
+from app.fusion.scale import measured_scale
 from app.geometry import TeleWideRig
 
 
@@ -18,7 +19,7 @@ def _street(d: np.ndarray, c: np.ndarray, rig: TeleWideRig,
     are on and the scene is a street (:func:`is_street`), the street sides (:func:`street_sides`; else
     None). Computed once per completion: the planes and the FOV's hidden strip both use them."""
     ground = ground_plane(d, np.isfinite(d) & (c > 0) & rig.tele_mask(), rig, config)
-    if ground is None or not (config.street.enabled and is_street(ground, rig, config.street)):
+    if ground is None or not (config.street.enabled and _street_test(d, c, ground, rig, config.street)):
         return ground, None
     # the edge values may come from SGBM's band too: they are read per row, not fitted
     return ground, street_sides(d, np.isfinite(d) & (c > 0), ground, rig, config.street)
@@ -32,7 +33,19 @@ def street_scene(centre: np.ndarray, confidence: np.ndarray | None, rig: TeleWid
     of the 124 KITTI train frames (28 of the 31 val frames) do."""
     d, c = _check_centre(centre, confidence, rig)
     ground = ground_plane(d, np.isfinite(d) & (c > 0) & rig.tele_mask(), rig, config)
-    return ground is not None and is_street(ground, rig, config.street)
+    return ground is not None and _street_test(d, c, ground, rig, config.street)
+
+
+def _street_test(d: np.ndarray, c: np.ndarray, ground: np.ndarray, rig: TeleWideRig, config: StreetConfig) -> bool:
+    """A street: the ground's horizon where a street's is (:func:`is_street`), measured at a scale where a row's
+    edge value can be continued (``config.min_scale_px``): the sides extrapolate it linearly over hundreds of
+    pixels, and at a median of a few pixels SGBM's sub-pixel noise is a large share of it."""
+    if not is_street(ground, rig, config):
+        return False
+    if config.min_scale_px <= 0:
+        return True
+    scale = measured_scale(d, c, rig)
+    return scale is not None and scale >= config.min_scale_px
 
 
 def _vanishing_column(rig: TeleWideRig) -> float:
