@@ -105,6 +105,10 @@ class TrainConfig:
     # fine-tuned on a few hundred real frames forgets what made it general); their BatchNorm statistics
     # stay frozen too
     freeze: tuple[str, ...] = ()
+    # rgbd: the scene scale (SGBM's median in the tele FOV, working px) the disparity inputs are normalised
+    # to, per sample, and the output brought back from (app.fusion.scale); recorded in the exported
+    # Preprocessing so that the pipeline does the same. None: inputs as measured
+    scale_reference_px: float | None = None
     data: DataConfig = field(default_factory=DataConfig)
     loss: LossConfig = field(default_factory=LossConfig)
 
@@ -114,6 +118,10 @@ class TrainConfig:
                               ("validate_as", ("output", "decision"))):
             if getattr(self, name) not in allowed:
                 raise ValueError(f"TrainConfig.{name} must be one of {allowed}, got {getattr(self, name)!r}")
+        if self.scale_reference_px is not None and not (
+                self.scale_reference_px > 0 and self.architecture == "rgbd-shg-sidenet"):
+            raise ValueError("scale_reference_px must be > 0 and is for rgbd-shg-sidenet only (its sparse samples "
+                             f"and prior are the disparity inputs), got {self.scale_reference_px!r}")
         if self.data.render not in RENDERS:
             raise ValueError(f"data.render must be one of {RENDERS}, got {self.data.render!r}")
         if self.data.source not in SOURCES:

@@ -14,6 +14,7 @@ import torch
 from torch import Tensor
 
 from app.fusion.completion import complete_surround, completion_from_record
+from app.fusion.scale import MIN_SCALE_PIXELS
 from app.geometry import TeleWideRig
 from app.nets.outputs import NetOutput
 from app.training.config import TrainConfig
@@ -59,8 +60,33 @@ class StereoTask(Task):
         return StepOutput(out.sm, out.side)
 
 
+def anchor_factors(source: Tensor, source_valid: Tensor, tele_mask: Tensor, reference_px: float) -> Tensor:
+    """(B,) per-sample factors k = measured scale / ``reference_px``: the median of ``source`` (B, H, W) over
+    its valid tele-FOV pixels, as :func:`app.fusion.scale.measured_scale` measures it in the pipeline; 1 for
+    a sample with fewer than MIN_SCALE_PIXELS of them."""
+    out = torch.ones(source.shape[0], device=source.device)
+    for b in range(source.shape[0]):
+        values = source[b][source_valid[b] & tele_mask[b] & (source[b] > 0)]
+        if values.numel() >= MIN_SCALE_PIXELS:
+            out[b] = torch.quantile(values.float(), 0.5) / reference_px  # numpy's median, as the pipeline's
+    return out
+
+
+def scaled_output(out: NetOutput, k: Tensor) -> NetOutput:
+    """The output with every disparity estimate multiplied by the per-sample ``k`` (B,)."""
+    kk = k.view(-1, 1, 1)
+    return NetOutput(out.disparity * kk, [d * kk for d in out.intermediates], out.confidence)
+
+
 class SideTask(Task):
-    """RGBD-SHG-SIDENet: wide + sparse centre samples (+ validity) (+ the classical completion prior)."""
+    """RGBD-SHG-SIDENet: wide + sparse centre samples (+ validity) (+ the classical completion prior). With
+    ``scale_reference_px`` the disparity inputs are divided by each sample's anchor factor and the output
+    multiplied back (:func:`anchor_factors`), as the pipeline does for a manifest that records it."""
+
+    def _factors(self, batch) -> Tensor | None:
+        if self.cfg.scale_reference_px is None:
+            return None
+        return anchor_factors(batch["sgbm"], batch["sgbm_valid"], batch["tele_mask"], self.cfg.scale_reference_px)
 
     def inputs(self, batch, generator) -> dict[str, Tensor]:
         ncfg = self.net.cfg
@@ -78,10 +104,17 @@ class SideTask(Task):
                 kwargs["valid"] = valid
         if getattr(ncfg, "prior_channel", False):
             kwargs["prior"] = batch["completion"].unsqueeze(1)
+        k = self._factors(batch)
+        if k is not None:
+            for name in ("sparse", "prior"):
+                if name in kwargs:
+                    kwargs[name] = kwargs[name] / k.view(-1, 1, 1, 1)
         return kwargs
 
     def __call__(self, batch, generator):
-        return StepOutput(self.net(batch["wide"], **self.inputs(batch, generator)))
+        out = self.net(batch["wide"], **self.inputs(batch, generator))
+        k = self._factors(batch)
+        return StepOutput(out if k is None else scaled_output(out, k))
 
 
 class FusionTask(Task):

@@ -409,6 +409,7 @@ def train(cfg: TrainConfig, resume: bool = False, max_minutes: float | None = No
         save_model(Path(cfg.store), cfg.name, cfg.version, net, cfg.architecture, cfg.profile, net_cfg,
                    Preprocessing(cfg.work_width, maxdisp, multiple, prior_completion=(
                        check_cache_config(Path(d.cache_dir))["completion"] if _reads_completion(cfg, net_cfg) else None),
+                       scale_reference_px=cfg.scale_reference_px,
                        min_scale_px=scale_floor(train_data.measured_scales()) if fed_disparities else None),
                    training={"data": describe_data(cfg),
                              "steps": step, "batch_size": cfg.batch_size, "lr": cfg.lr, "loss": cfg.loss.kind,

@@ -265,3 +265,33 @@ def test_real_training_records_its_scenes_and_inherits_kittis_licence(tmp_path, 
     assert manifest.licence.startswith("CC BY-NC-SA 3.0") and "Middlebury" in manifest.licence
     card = (next(iter(latest_versions(tmp_path / "store").values())) / "MODEL_CARD.md").read_text()
     assert "non-commercial" in card and "middlebury2003_teddy" in card
+
+
+def test_an_anchored_rgbd_step_answers_a_batch_scaled_by_k_with_its_output_scaled_by_k(tmp_path, cache):
+    """scale_reference_px: the disparity inputs of each sample are divided by its measured scale (over the
+    reference) and the output multiplied back, so the same scene at scale x k is the same problem; the
+    export records the reference for the pipeline."""
+    from app.nets.registry import build_network, network_config
+    from app.training.tasks import SideTask
+    from app.training.trainer import PreparedDataset
+
+    overrides = {"sparse_channel": True, "validity_channel": True, "prior_channel": True, "residual": True}
+    cfg = _cfg(tmp_path, cache, "rgbd-shg-sidenet", "anchored", steps=2, scale_reference_px=6.0,
+               overrides=overrides)
+    config = {**network_config("rgbd-shg-sidenet", "tiny").to_dict(), **overrides}
+    torch.manual_seed(0)
+    net = build_network("rgbd-shg-sidenet", config).eval()
+    train(cfg)  # prepares the cache and exports the model
+    data = PreparedDataset(Path(cfg.data.cache_dir), "train", 2, int(config["maxdisp"]), int(config["input_multiple"]))
+    batch = data.batch([0, 1], torch.device("cpu"))
+    task = SideTask(cfg, net)
+    with torch.no_grad():
+        base = task(batch, torch.Generator().manual_seed(1)).main.disparity
+        for k in (0.1, 5.0):
+            scaled = dict(batch, sgbm=batch["sgbm"] * k, completion=batch["completion"] * k)
+            out = task(scaled, torch.Generator().manual_seed(1)).main.disparity
+            # float32 rounding, relative to the largest disparity of the batch
+            torch.testing.assert_close(out, base * k, rtol=1e-3, atol=1e-4 * k * float(base.abs().max()))
+    assert ModelRegistry.load(tmp_path / "store").get("rgbd-shg-sidenet").manifest.preprocessing.scale_reference_px == 6.0
+    with pytest.raises(ValueError, match="scale_reference_px"):
+        _cfg(tmp_path, cache, "mt-tw-smnet", "bad", steps=1, scale_reference_px=6.0)
