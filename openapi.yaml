@@ -3,7 +3,9 @@ info:
   title: Tele-wide depth and bokeh
   description: Full-FOV disparity, depth and synthetic bokeh from a wide and a tele camera (TW-SMNet and its fusion
     modes). Images go as multipart/form-data, options as query parameters. Errors are RFC 9457 `application/problem+json`.
-    Every route under `/v1` also answers without the prefix.
+    Every route under `/v1` also answers without the prefix. A server started with client API keys (TW_API_KEYS,
+    TW_API_KEYS_FILE) wants one on inference and the catalogue reads, as `X-API-Key` or a bearer token; management
+    needs the operator token (TW_ADMIN_TOKEN) and is closed without one. The probes and /metrics need nothing.
   version: 1.0.0
 paths:
   /v1/disparity:
@@ -12,6 +14,10 @@ paths:
       - disparity
       summary: Full-FOV disparity from a wide/tele pair
       operationId: post_disparity_v1_disparity_post
+      security:
+      - ApiKey: []
+      - ClientBearer: []
+      - {}
       parameters:
       - name: mode
         in: query
@@ -200,6 +206,17 @@ paths:
             application/json:
               schema:
                 $ref: '#/components/schemas/MapSummary'
+        '401':
+          description: This server has client API keys and the request sent none, or one it does not know
+          content:
+            application/problem+json:
+              schema:
+                $ref: '#/components/schemas/Problem'
+          headers:
+            WWW-Authenticate:
+              description: Bearer, with error="invalid_token" when the credential was sent but is not valid
+              schema:
+                type: string
         '409':
           description: The mode needs a model that is not loaded
           content:
@@ -249,6 +266,10 @@ paths:
       - bokeh
       summary: Synthetic shallow depth of field focused at a wide pixel
       operationId: post_bokeh_v1_bokeh_post
+      security:
+      - ApiKey: []
+      - ClientBearer: []
+      - {}
       parameters:
       - name: focus_x
         in: query
@@ -419,6 +440,17 @@ paths:
               schema:
                 type: string
                 format: binary
+        '401':
+          description: This server has client API keys and the request sent none, or one it does not know
+          content:
+            application/problem+json:
+              schema:
+                $ref: '#/components/schemas/Problem'
+          headers:
+            WWW-Authenticate:
+              description: Bearer, with error="invalid_token" when the credential was sent but is not valid
+              schema:
+                type: string
         '409':
           description: The mode needs a model that is not loaded
           content:
@@ -475,6 +507,17 @@ paths:
             application/json:
               schema:
                 $ref: '#/components/schemas/FusionModesOut'
+        '401':
+          description: This server has client API keys and the request sent none, or one it does not know
+          headers:
+            WWW-Authenticate:
+              description: Bearer, with error="invalid_token" when the credential was sent but is not valid
+              schema:
+                type: string
+          content:
+            application/problem+json:
+              schema:
+                $ref: '#/components/schemas/Problem'
         '500':
           description: Internal error; a poison input (the request killed the worker running it and, retried once,
             a second one); or a worker died while the service was stopping
@@ -482,6 +525,10 @@ paths:
             application/problem+json:
               schema:
                 $ref: '#/components/schemas/Problem'
+      security:
+      - ApiKey: []
+      - ClientBearer: []
+      - {}
   /v1/fusion-modes/default:
     put:
       tags:
@@ -501,6 +548,23 @@ paths:
             application/json:
               schema:
                 $ref: '#/components/schemas/DefaultModeOut'
+        '401':
+          description: The operator token is missing or wrong
+          headers:
+            WWW-Authenticate:
+              description: Bearer, with error="invalid_token" when the credential was sent but is not valid
+              schema:
+                type: string
+          content:
+            application/problem+json:
+              schema:
+                $ref: '#/components/schemas/Problem'
+        '403':
+          description: 'Management is disabled: the server was started without TW_ADMIN_TOKEN'
+          content:
+            application/problem+json:
+              schema:
+                $ref: '#/components/schemas/Problem'
         '409':
           description: The mode needs a model that is not loaded
           content:
@@ -526,6 +590,8 @@ paths:
             application/problem+json:
               schema:
                 $ref: '#/components/schemas/Problem'
+      security:
+      - AdminToken: []
   /v1/models:
     get:
       tags:
@@ -539,6 +605,17 @@ paths:
             application/json:
               schema:
                 $ref: '#/components/schemas/ModelsOut'
+        '401':
+          description: This server has client API keys and the request sent none, or one it does not know
+          headers:
+            WWW-Authenticate:
+              description: Bearer, with error="invalid_token" when the credential was sent but is not valid
+              schema:
+                type: string
+          content:
+            application/problem+json:
+              schema:
+                $ref: '#/components/schemas/Problem'
         '500':
           description: Internal error; a poison input (the request killed the worker running it and, retried once,
             a second one); or a worker died while the service was stopping
@@ -546,6 +623,10 @@ paths:
             application/problem+json:
               schema:
                 $ref: '#/components/schemas/Problem'
+      security:
+      - ApiKey: []
+      - ClientBearer: []
+      - {}
   /healthz:
     get:
       tags:
@@ -1296,3 +1377,19 @@ components:
       - timings_ms
       title: MapSummary
       type: object
+  securitySchemes:
+    ApiKey:
+      type: apiKey
+      description: A client key (TW_API_KEYS or TW_API_KEYS_FILE on the server). Needed only when the server has
+        client keys; without them the route is open.
+      in: header
+      name: X-API-Key
+    ClientBearer:
+      type: http
+      description: 'The same client key, as Authorization: Bearer <key>.'
+      scheme: bearer
+    AdminToken:
+      type: http
+      description: 'The operator token (TW_ADMIN_TOKEN on the server), as Authorization: Bearer <token>. Without
+        TW_ADMIN_TOKEN management answers 403.'
+      scheme: bearer

@@ -26,6 +26,7 @@ from app.api.metrics import ServiceMetrics
 from app.api.middleware import BodyLimitMiddleware, RequestContextMiddleware
 from app.api.problems import install_problem_handlers
 from app.api.schemas import MapSummary, NotReady, Problem
+from app.api.security import install_access
 from app.settings import Settings
 
 log = logging.getLogger("app.main")
@@ -34,7 +35,10 @@ API_VERSION = "1.0.0"
 DESCRIPTION = (
     "Full-FOV disparity, depth and synthetic bokeh from a wide and a tele camera (TW-SMNet and its fusion "
     "modes). Images go as multipart/form-data, options as query parameters. Errors are RFC 9457 "
-    "`application/problem+json`. Every route under `/v1` also answers without the prefix."
+    "`application/problem+json`. Every route under `/v1` also answers without the prefix. A server started with "
+    "client API keys (TW_API_KEYS, TW_API_KEYS_FILE) wants one on inference and the catalogue reads, as `X-API-Key` "
+    "or a bearer token; management needs the operator token (TW_ADMIN_TOKEN) and is closed without one. The "
+    "probes and /metrics need nothing."
 )
 
 
@@ -131,6 +135,7 @@ def create_app(settings: Settings | None = None, *, executor: Callable[[Any, Any
     app.include_router(api_router, include_in_schema=False)  # the unversioned alias of /v1
     app.include_router(root_router)
     install_problem_handlers(app)
+    install_access(app, settings)
     # Added last = outermost: the request id exists before the body limit can refuse a request.
     app.add_middleware(BodyLimitMiddleware, max_bytes=settings.max_upload_bytes)
     app.add_middleware(RequestContextMiddleware, metrics=app.state.metrics)

@@ -11,11 +11,12 @@ import logging
 import math
 import multiprocessing
 from pathlib import Path
-from typing import Literal
+from typing import Annotated, Literal
 
-from pydantic import Field, field_validator, model_validator
-from pydantic_settings import BaseSettings, SettingsConfigDict
+from pydantic import Field, PrivateAttr, SecretStr, field_validator, model_validator
+from pydantic_settings import BaseSettings, NoDecode, SettingsConfigDict
 
+from app.credentials import check_secret, read_keys_file
 from app.inference.cpu_budget import available_cpus, threads_per_worker
 from app.inference.modes import DEFAULT_MODE, FUSION_MODES
 from app.inference.onnx_files import default_cache
@@ -29,7 +30,8 @@ DEFAULT_MODEL_STORE = Path(__file__).resolve().parent.parent / "model_store"
 class Settings(BaseSettings):
     """Everything the service reads at start-up; every field is also ``TW_<FIELD>`` in the environment."""
 
-    model_config = SettingsConfigDict(env_prefix="TW_", extra="forbid", frozen=True)
+    # hide_input_in_errors: a refused value is never echoed, since it may be a token or a key.
+    model_config = SettingsConfigDict(env_prefix="TW_", extra="forbid", frozen=True, hide_input_in_errors=True)
 
     model_store: Path = Field(DEFAULT_MODEL_STORE, description="The model store folder (model_store/<name>/<version>/).")
     # One worker with every available CPU as its threads: one copy of the models in memory, and a single
@@ -72,6 +74,18 @@ class Settings(BaseSettings):
     onnx_cache: Path = Field(default_factory=default_cache,
                              description="Where the onnxruntime backend exports graphs that the model store does not "
                                          "ship (one folder per weights sha256).")
+    # Who may call what (app/api/security.py). Secrets: masked in repr, never logged or echoed in errors.
+    admin_token: SecretStr | None = Field(
+        None, description="The operator token of management (PUT /v1/fusion-modes/default), sent as 'Authorization: "
+                          "Bearer <token>'; unset: management is closed (403).")
+    api_keys: Annotated[tuple[SecretStr, ...], NoDecode] = Field(
+        (), description="Client API keys, comma-separated. With keys (here or in api_keys_file) inference and the "
+                        "catalogue reads need one, as 'X-API-Key: <key>' or 'Authorization: Bearer <key>'; "
+                        "without any they are open.")
+    api_keys_file: Path | None = Field(
+        None, description="A file of client API keys, one a line (blank lines and lines starting with # are "
+                          "skipped), read at start-up; its keys are added to api_keys.")
+    _file_keys: tuple[str, ...] = PrivateAttr(())
 
     @field_validator("default_mode")
     @classmethod
@@ -107,6 +121,44 @@ class Settings(BaseSettings):
                              f"choose one of {', '.join(multiprocessing.get_all_start_methods())}")
         return v
 
+    @field_validator("admin_token")
+    @classmethod
+    def _usable_token(cls, v: SecretStr | None) -> SecretStr | None:
+        if v is not None:
+            check_secret(v.get_secret_value(), "TW_ADMIN_TOKEN", "unset it to keep management closed")
+        return v
+
+    @field_validator("api_keys", mode="before")
+    @classmethod
+    def _split_keys(cls, v: object) -> object:
+        return [k.strip() for k in v.split(",")] if isinstance(v, str) else v
+
+    @field_validator("api_keys")
+    @classmethod
+    def _usable_keys(cls, v: tuple[SecretStr, ...]) -> tuple[SecretStr, ...]:
+        for i, k in enumerate(v):
+            if len(v) == 1:
+                check_secret(k.get_secret_value(), "TW_API_KEYS", "unset it to leave the routes open")
+            else:
+                check_secret(k.get_secret_value(), f"TW_API_KEYS key {i + 1} of {len(v)}", "remove the extra comma")
+        return v
+
+    @field_validator("api_keys_file", mode="before")
+    @classmethod
+    def _named_file(cls, v: object) -> object:
+        if isinstance(v, str) and not v.strip():
+            raise ValueError("TW_API_KEYS_FILE is empty; name the file, or unset it")
+        return v
+
+    @model_validator(mode="after")
+    def _read_keys_file(self) -> Settings:
+        if self.api_keys_file is not None:
+            self._file_keys = read_keys_file(self.api_keys_file)
+        if self.admin_token is not None and self.admin_token.get_secret_value() in self.client_keys:
+            raise ValueError("admin_token is also a client API key, so every client could change the default mode; "
+                             "give the operator a token of its own")
+        return self
+
     @model_validator(mode="after")
     def _store_exists(self) -> Settings:
         # The default store may be absent in an installed package (the classical modes still work);
@@ -118,6 +170,12 @@ class Settings(BaseSettings):
             log.warning("workers x threads_per_worker = %d x %d oversubscribes the %d CPUs available to this "
                         "process; under load the threads wait for each other", self.workers, self.worker_threads, cpus)
         return self
+
+    @property
+    def client_keys(self) -> tuple[str, ...]:
+        """Every client API key: ``api_keys``, then the keys of ``api_keys_file``; empty when the client routes
+        are open."""
+        return tuple(dict.fromkeys([k.get_secret_value() for k in self.api_keys] + list(self._file_keys)))
 
     @property
     def worker_threads(self) -> int:

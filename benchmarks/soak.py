@@ -99,7 +99,8 @@ def request_kinds() -> list[Kind]:
              frozenset({422}), False),
         Kind("corrupt-pixels", 6, "POST", "/v1/disparity?mode=prop&stereo=classical",
              upload("small", wide=_corrupt_png(pairs["small"][0])), frozenset({422, 503}), False),
-        Kind("not-json", 6, "PUT", "/v1/fusion-modes/default", b"\x80abc", frozenset({422}), False),
+        # No operator token sent: refused before the (malformed) body is read; 403 without TW_ADMIN_TOKEN, else 401.
+        Kind("management-refused", 6, "PUT", "/v1/fusion-modes/default", b"\x80abc", frozenset({401, 403}), False),
     ]
 
 

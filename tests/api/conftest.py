@@ -15,6 +15,7 @@ import pytest
 
 from app.main import create_app
 from app.settings import Settings
+from helpers import ADMIN_TOKEN
 
 HERE = Path(__file__).resolve().parent
 if str(HERE) not in sys.path:  # api_fakes must be importable in spawned workers (they inherit sys.path)
@@ -54,13 +55,14 @@ async def running_app(executor: Any = None, **settings: Any) -> AsyncIterator[tu
 
 @pytest.fixture(scope="session")
 async def tiny(tiny_store: Path) -> AsyncIterator[httpx.AsyncClient]:
-    """The tiny store (all three models): every mode with both stereo sources can run."""
-    async with running_app(model_store=tiny_store, workers=1, queue_size=16) as (_, client):
+    """The tiny store (all three models): every mode with both stereo sources can run. Management takes
+    ``helpers.ADMIN``; the other routes are open."""
+    async with running_app(model_store=tiny_store, workers=1, queue_size=16, admin_token=ADMIN_TOKEN) as (_, client):
         yield client
 
 
 @pytest.fixture(scope="session")
 async def empty(empty_store: Path) -> AsyncIterator[httpx.AsyncClient]:
-    """An empty store: only the classical modes can run."""
-    async with running_app(model_store=empty_store, workers=1, queue_size=16) as (_, client):
+    """An empty store: only the classical modes can run. Management takes ``helpers.ADMIN``."""
+    async with running_app(model_store=empty_store, workers=1, queue_size=16, admin_token=ADMIN_TOKEN) as (_, client):
         yield client

@@ -5,6 +5,9 @@ from __future__ import annotations
 import httpx
 
 PROBLEM = "application/problem+json"
+#: The operator token of the shared test apps (``tiny``, ``empty``): management needs it.
+ADMIN_TOKEN = "test-operator-token-0123456789"
+ADMIN = {"Authorization": f"Bearer {ADMIN_TOKEN}"}
 
 
 def files(pair=None, *, wide: bytes | None = None, tele: bytes | None = None, disparity: bytes | None = None,

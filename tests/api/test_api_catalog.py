@@ -6,7 +6,7 @@ from __future__ import annotations
 import pytest
 
 from app.inference.modes import FUSION_MODES
-from helpers import assert_problem, files
+from helpers import ADMIN, assert_problem, files
 
 pytestmark = pytest.mark.anyio
 
@@ -77,26 +77,29 @@ async def test_empty_store_default_stereo_is_classical(empty, pair):
 
 
 async def test_switch_default_mode(tiny, pair):
+    before = (await tiny.get("/v1/fusion-modes")).json()["default"]
     try:
-        r = await tiny.put("/v1/fusion-modes/default", json={"mode": "ds"})
+        r = await tiny.put("/v1/fusion-modes/default", json={"mode": "ds"}, headers=ADMIN)
         assert r.status_code == 200 and r.json() == {"default": "ds"}
         assert (await tiny.get("/v1/fusion-modes")).json()["default"] == "ds"
         r = await tiny.post("/v1/disparity?format=json", files=files(pair))
         assert r.status_code == 200 and r.headers["x-fusion-mode"] == "ds"
-        body = assert_problem(await tiny.put("/v1/fusion-modes/default", json={"mode": "nope"}), 422, "mode")
+        body = assert_problem(await tiny.put("/v1/fusion-modes/default", json={"mode": "nope"}, headers=ADMIN),
+                              422, "mode")
         assert "'prop'" in body["detail"] and "'full'" in body["detail"]
-        assert_problem(await tiny.put("/v1/fusion-modes/default", json={}), 422, "mode")
+        assert_problem(await tiny.put("/v1/fusion-modes/default", json={}, headers=ADMIN), 422, "mode")
         assert (await tiny.get("/v1/fusion-modes")).json()["default"] == "ds"
-    finally:
-        assert (await tiny.put("/v1/fusion-modes/default", json={"mode": "prop"})).status_code == 200
+    finally:  # the app is shared: later tests see the default it started with
+        assert (await tiny.put("/v1/fusion-modes/default", json={"mode": before}, headers=ADMIN)).status_code == 200
 
 
 async def test_default_mode_unavailable_is_409(empty):
-    r = await empty.put("/v1/fusion-modes/default", json={"mode": "full"})
+    before = (await empty.get("/v1/fusion-modes")).json()["default"]
+    r = await empty.put("/v1/fusion-modes/default", json={"mode": "full"}, headers=ADMIN)
     assert_problem(r, 409, "rgbd-shg-sidenet")
-    r = await empty.put("/v1/fusion-modes/default", json={"mode": "sm"})  # classical sm runs
+    r = await empty.put("/v1/fusion-modes/default", json={"mode": "sm"}, headers=ADMIN)  # classical sm runs
     assert r.status_code == 200
-    assert (await empty.put("/v1/fusion-modes/default", json={"mode": "prop"})).status_code == 200
+    assert (await empty.put("/v1/fusion-modes/default", json={"mode": before}, headers=ADMIN)).status_code == 200
 
 
 async def test_health_ready_and_metrics(tiny, pair):

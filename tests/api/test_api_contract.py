@@ -39,6 +39,25 @@ def test_contract_content():
     assert "Problem" in doc["components"]["schemas"] and "MapSummary" in doc["components"]["schemas"]
 
 
+def test_contract_declares_who_may_call_what():
+    doc = yaml.safe_load(OPENAPI_PATH.read_text())
+    schemes = doc["components"]["securitySchemes"]
+    assert schemes["AdminToken"] == {**schemes["AdminToken"], "type": "http", "scheme": "bearer"}
+    assert schemes["ClientBearer"] == {**schemes["ClientBearer"], "type": "http", "scheme": "bearer"}
+    assert schemes["ApiKey"] == {**schemes["ApiKey"], "type": "apiKey", "in": "header", "name": "X-API-Key"}
+    put = doc["paths"]["/v1/fusion-modes/default"]["put"]
+    assert put["security"] == [{"AdminToken": []}]  # required: closed without the token
+    assert {"401", "403"} <= set(put["responses"]) and "WWW-Authenticate" in put["responses"]["401"]["headers"]
+    for path, method in (("/v1/disparity", "post"), ("/v1/bokeh", "post"), ("/v1/fusion-modes", "get"),
+                         ("/v1/models", "get")):
+        op = doc["paths"][path][method]
+        # either scheme, or none at all when the server has no keys
+        assert op["security"] == [{"ApiKey": []}, {"ClientBearer": []}, {}], path
+        assert "WWW-Authenticate" in op["responses"]["401"]["headers"] and "403" not in op["responses"], path
+    for path in ("/healthz", "/readyz", "/metrics"):
+        assert "security" not in doc["paths"][path]["get"] and "401" not in doc["paths"][path]["get"]["responses"]
+
+
 def test_check_fails_on_a_stale_file(tmp_path):
     stale = tmp_path / "openapi.yaml"
     stale.write_text("openapi: 3.1.0\npaths: {}\n")

@@ -11,7 +11,7 @@ import numpy as np
 import pytest
 
 from app.inference.modes import FUSION_MODES
-from helpers import assert_problem, files
+from helpers import ADMIN, assert_problem, files
 
 pytestmark = pytest.mark.anyio
 
@@ -136,7 +136,7 @@ async def test_problem_body_carries_instance_and_request_id(tiny, pair):
                          ids=["not-utf8", "bom-only", "bad-utf8-pair", "truncated", "not-json", "empty", "array",
                               "extra-field"])
 async def test_malformed_json_body_is_422(tiny, body):
-    r = await tiny.put("/v1/fusion-modes/default", content=body, headers={"content-type": "application/json"})
+    r = await tiny.put("/v1/fusion-modes/default", content=body, headers={"content-type": "application/json", **ADMIN})
     problem = assert_problem(r, 422)
     assert problem["type"].endswith("/validation") and problem["errors"]
     assert problem["errors"][0]["loc"][0] == "body"

@@ -12,10 +12,11 @@ from app.api.problems import problem_responses
 from app.api.responses import RESULT_HEADERS, binary_response
 from app.api.routes.disparity import ModeQuery, RigQuery, StereoQuery, TeleRectQuery, TeleX0Query, ZoomQuery
 from app.api.schemas import ImageFormat
+from app.api.security import ClientKey, GuardedRoute
 from app.render import DEFAULT_MAX_RADIUS, DEFAULT_STRENGTH, MAX_RADIUS_LIMIT
 from app.services.inference import BokehRequest
 
-router = APIRouter(tags=["bokeh"])
+router = APIRouter(tags=["bokeh"], route_class=GuardedRoute, dependencies=[ClientKey])
 
 _HEADERS = {k: {"description": v, "schema": {"type": "string"}} for k, v in RESULT_HEADERS.items()}
 _HEADERS["X-Disparity-Source"] = {"description": "computed (from tele) or upload (the disparity sent).",

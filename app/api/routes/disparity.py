@@ -11,9 +11,10 @@ from app.api.deps import RequestIdDep, ServiceDep
 from app.api.problems import problem_responses
 from app.api.responses import RESULT_HEADERS, binary_response, summary_response
 from app.api.schemas import FusionModeName, MapFormat, MapOutput, RigMode, StereoName
+from app.api.security import ClientKey, GuardedRoute
 from app.services.inference import DisparityRequest
 
-router = APIRouter(tags=["disparity"])
+router = APIRouter(tags=["disparity"], route_class=GuardedRoute, dependencies=[ClientKey])
 
 _HEADERS = {k: {"description": v, "schema": {"type": "string"}} for k, v in RESULT_HEADERS.items()}
 
