@@ -20,7 +20,7 @@ from pathlib import Path
 from typing import Any
 
 import pytest
-from demo_helpers import ARTIFACTS, Demo, Server
+from demo_helpers import ARTIFACTS, DEMO_KEY, Demo, Server
 
 CHROMIUM = Path(os.environ.get("TW_CHROMIUM", "/usr/bin/chromium"))
 CHROMIUM_ARGS = ["--no-sandbox", "--disable-gpu", "--disable-background-networking", "--disable-component-update",
@@ -54,12 +54,12 @@ def _free_port() -> int:
         return s.getsockname()[1]
 
 
-def _start_server(store: Path, name: str) -> Iterator[Server]:
+def _start_server(store: Path, name: str, **settings: str) -> Iterator[Server]:
     ARTIFACTS.mkdir(parents=True, exist_ok=True)
     port = _free_port()
     log = ARTIFACTS / f"server-{name}.log"
     env = {**os.environ, "TW_MODEL_STORE": str(store), "TW_WARMUP": "false", "TW_WORKERS": "1",
-           "TW_LOG_LEVEL": "WARNING"}
+           "TW_LOG_LEVEL": "WARNING", **settings}
     with log.open("wb") as out:
         proc = subprocess.Popen([sys.executable, "-m", "uvicorn", "app.main:create_app", "--factory",
                                  "--host", "127.0.0.1", "--port", str(port)],
@@ -101,6 +101,12 @@ def empty_server(browser_ready: None, empty_store: Path) -> Iterator[Server]:
     yield from _start_server(empty_store, "empty")
 
 
+@pytest.fixture(scope="session")
+def keyed_server(browser_ready: None, empty_store: Path) -> Iterator[Server]:
+    """The service over an empty store, started with a client API key (TW_API_KEYS=demo-key-...)."""
+    yield from _start_server(empty_store, "keyed", TW_API_KEYS=DEMO_KEY)
+
+
 # -- the browser -----------------------------------------------------------------------------------------
 @pytest.fixture(scope="session")
 def browser(browser_ready: None) -> Iterator[Any]:
@@ -115,6 +121,11 @@ def browser(browser_ready: None) -> Iterator[Any]:
 @pytest.fixture
 def demo(browser: Any, server: Server, request: pytest.FixtureRequest) -> Iterator[Demo]:
     yield from _demo(browser, server, request)
+
+
+@pytest.fixture
+def keyed_demo(browser: Any, keyed_server: Server, request: pytest.FixtureRequest) -> Iterator[Demo]:
+    yield from _demo(browser, keyed_server, request)
 
 
 @pytest.fixture

@@ -18,6 +18,7 @@ REPO = Path(__file__).resolve().parents[2]
 ARTIFACTS = REPO / "test-artifacts" / "browser"
 EXAMPLES = REPO / "app" / "static" / "examples"
 RUN_TIMEOUT_MS = 120_000
+DEMO_KEY = "demo-key-4b8e2f6a1c9d"  # the client API key of the keyed_server fixture
 
 
 @dataclass

@@ -22,7 +22,7 @@ def test_page_and_assets_are_served_with_nothing_from_outside(server: Server) ->
         html = r.read().decode()
     assert not re.search(r"""(src|href)=["']?(https?:)?//""", html), "the page must not load from another host"
     for asset in ("/static/app.js", "/static/style.css", "/static/js/api.js", "/static/js/formats.js",
-                  "/static/js/colormap.js", "/static/js/colorbar.js", "/static/js/rig.js",
+                  "/static/js/colormap.js", "/static/js/colorbar.js", "/static/js/rig.js", "/static/js/apikey.js",
                   "/static/examples/examples.json"):
         with urllib.request.urlopen(server.base + asset) as r:
             assert r.status == 200, asset

@@ -1,6 +1,8 @@
 // The HTTP side of the page: requests with abort, one retry after a 503's Retry-After, and errors as
 // problem+json objects that the page can place next to the control that caused them.
 
+import { fetchWithKey } from "./apikey.js";
+
 /** An error answer of the API (RFC 9457 problem details), or a transport failure shaped like one. */
 export class ProblemError extends Error {
   constructor(problem) {
@@ -52,7 +54,7 @@ export async function apiFetch(url, { method = "GET", body, headers, signal, onB
   for (let attempt = 0; ; attempt++) {
     let resp;
     try {
-      resp = await fetch(url, { method, body, headers, signal });
+      resp = await fetchWithKey(url, { method, body, headers, signal }); // asks for an API key on a 401
     } catch (err) {
       if (err.name === "AbortError") throw err;
       throw new ProblemError({ type: "network", title: "Network error", status: 0,
