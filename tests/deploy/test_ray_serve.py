@@ -296,6 +296,17 @@ def test_catalog_and_health_are_the_same(ray_client, single):
     assert "tw_requests_total" in ray_client.get("/metrics").text
 
 
+def test_management_is_closed_without_a_token(ray_client, single):
+    """No TW_ADMIN_TOKEN on either host: the same 403, with the same detail (how to enable it); the other
+    routes are open (no test here sends a key). With credentials: tests/deploy/test_ray_access.py."""
+    for path in ("/v1/fusion-modes/default", "/fusion-modes/default"):
+        a, b = ray_client.put(path, json={"mode": "sm"}), single.put(path, json={"mode": "sm"})
+        assert a.status_code == b.status_code == 403, (a.text, b.text)
+        assert a.headers["content-type"].startswith(PROBLEM) and "TW_ADMIN_TOKEN" in a.json()["detail"]
+        assert _without_ids(a.json()) == _without_ids(b.json())
+    assert ray_client.get("/v1/fusion-modes").json()["default"] == single.get("/v1/fusion-modes").json()["default"]
+
+
 @pytest.mark.parametrize("case", ["not-an-image", "unknown-mode", "missing-tele", "rig-mismatch"])
 def test_bad_input_is_the_same_problem(ray_client, single, pair, case):
     url, files = "/v1/disparity?format=npy", _files(pair)
