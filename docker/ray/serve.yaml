@@ -18,6 +18,8 @@ applications:
     args:
       # Settings fields (app/settings.py) for both deployments, e.g. model_store, request_timeout_s,
       # max_pixels, default_mode. TW_* environment variables work too; these win over them.
+      # Not the secrets (admin_token, api_keys): Serve shows this config (serve config, the dashboard);
+      # give TW_ADMIN_TOKEN and TW_API_KEYS(_FILE) to the Ray processes' environment (docs/operations.md).
       settings: {}
     runtime_env:
       env_vars:
