@@ -1,5 +1,5 @@
 # Ray Serve config of the tele-wide depth service: the same FastAPI app as `python -m app serve`, with
-# inference in autoscaling model replicas (app/deploy/ray_serve.py explains the mapping).
+# inference in autoscaling model replicas (app/deploy/ray_serve/__init__.py explains the mapping).
 #
 #   python -m app serve --engine ray            # this file; starts a local Ray instance if none runs
 #   serve run docker/ray/serve.yaml             # Serve's own CLI
