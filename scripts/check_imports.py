@@ -1,20 +1,25 @@
-"""Imports run one way: lists every import circle among the modules of ``app/``.
+"""Imports run one way: lists every import circle among the modules of ``app/``, Python and JavaScript.
 
     python -m scripts.check_imports [--root app]
 
-Reads the source (AST; nothing is imported) and counts every import: at module level, inside functions
-and methods, and under ``if TYPE_CHECKING:``. ``from pkg import name`` depends on ``pkg.name`` when that
-is a module, else on ``pkg``; importing a submodule is not counted as importing its package's
-``__init__`` (Python does run it, but a package that re-exports its submodules would make every
-submodule a circle). Prints each circle as a chain of modules and exits 1 when there is one.
+Reads the source (nothing is imported or run). Python (AST): every import counts, at module level,
+inside functions and methods, and under ``if TYPE_CHECKING:``. ``from pkg import name`` depends on
+``pkg.name`` when that is a module, else on ``pkg``; importing a submodule is not counted as importing
+its package's ``__init__`` (Python does run it, but a package that re-exports its submodules would make
+every submodule a circle). JavaScript (the demo's ES modules): every relative ``import ... from "./x.js"``,
+``import "./x.js"`` and ``import("./x.js")``. Prints each circle as a chain of modules and exits 1 when
+there is one.
 """
 
 from __future__ import annotations
 
 import argparse
 import ast
+import re
 import sys
 from pathlib import Path
+
+_JS_IMPORT = re.compile(r"""(?:\bimport\b[^;'"]*?\bfrom\s*|\bimport\s*\(?\s*)["'](\.{1,2}/[^"']+)["']""")
 
 
 def module_names(root: Path) -> dict[str, Path]:
@@ -26,6 +31,23 @@ def module_names(root: Path) -> dict[str, Path]:
             parts.pop()
         out[".".join(parts)] = path
     return out
+
+
+def js_modules(root: Path) -> dict[str, Path]:
+    """Name (the path below ``root``'s parent, e.g. ``app/static/js/page.js``) -> file of every ES module."""
+    return {path.relative_to(root.parent).as_posix(): path for path in sorted(root.rglob("*.js"))}
+
+
+def js_imports_of(path: Path, modules: dict[str, Path]) -> list[tuple[str, int, bool]]:
+    """(imported module of ``modules``, line, False) of every relative import of one ES module."""
+    text = path.read_text()
+    by_file = {p.resolve(): name for name, p in modules.items()}
+    found = []
+    for m in _JS_IMPORT.finditer(text):
+        target = by_file.get((path.parent / m.group(1)).resolve())
+        if target is not None:
+            found.append((target, text.count("\n", 0, m.start()) + 1, False))
+    return found
 
 
 def _resolve(name: str, module: str, is_package: bool, level: int) -> str:
@@ -126,8 +148,12 @@ def check(root: Path) -> tuple[list[list[str]], dict[str, set[str]], dict[tuple[
     modules = module_names(root)
     graph: dict[str, set[str]] = {m: set() for m in modules}
     where: dict[tuple[str, str], list[tuple[int, bool]]] = {}
-    for module, path in modules.items():
-        for target, line, in_function in imports_of(module, path, modules):
+    found = [(module, imports_of(module, path, modules)) for module, path in modules.items()]
+    scripts = js_modules(root)
+    graph.update({m: set() for m in scripts})
+    found += [(module, js_imports_of(path, scripts)) for module, path in scripts.items()]
+    for module, imports in found:
+        for target, line, in_function in imports:
             graph[module].add(target)
             where.setdefault((module, target), []).append((line, in_function))
     return circles(graph), graph, where

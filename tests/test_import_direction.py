@@ -24,3 +24,15 @@ def test_the_checker_finds_a_circle(tmp_path):
     r = subprocess.run([sys.executable, "-m", "scripts.check_imports", "--root", str(pkg)], cwd=ROOT,
                        capture_output=True, text=True, timeout=60)
     assert r.returncode == 1 and "app.a -> app.sub.b" in r.stdout and "in a function" in r.stdout
+
+
+def test_the_checker_finds_a_circle_of_es_modules(tmp_path):
+    js = tmp_path / "app" / "static" / "js"
+    js.mkdir(parents=True)
+    (tmp_path / "app" / "__init__.py").write_text("")
+    (tmp_path / "app" / "static" / "app.js").write_text('import { a } from "./js/a.js";\na();\n')
+    (js / "a.js").write_text('import { b } from "./b.js";\nexport function a() { b(); }\n')
+    (js / "b.js").write_text('// imports a back\nimport {\n  a,\n} from "./a.js";\nexport const b = () => a;\n')
+    r = subprocess.run([sys.executable, "-m", "scripts.check_imports", "--root", str(tmp_path / "app")], cwd=ROOT,
+                       capture_output=True, text=True, timeout=60)
+    assert r.returncode == 1 and "app/static/js/a.js -> app/static/js/b.js" in r.stdout, r.stdout

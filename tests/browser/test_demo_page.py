@@ -21,8 +21,9 @@ def test_page_and_assets_are_served_with_nothing_from_outside(server: Server) ->
         assert r.status == 200 and r.headers["content-type"].startswith("text/html")
         html = r.read().decode()
     assert not re.search(r"""(src|href)=["']?(https?:)?//""", html), "the page must not load from another host"
-    for asset in ("/static/app.js", "/static/style.css", "/static/js/api.js", "/static/js/formats.js",
-                  "/static/js/colormap.js", "/static/js/colorbar.js", "/static/js/rig.js",
+    modules = ("api", "formats", "colormap", "colorbar", "rig", "page", "errors", "controls", "overlays", "images",
+               "service", "result", "bokeh", "run", "downloads", "examples")
+    for asset in ("/static/app.js", "/static/style.css", *(f"/static/js/{m}.js" for m in modules),
                   "/static/examples/examples.json"):
         with urllib.request.urlopen(server.base + asset) as r:
             assert r.status == 200, asset
