@@ -53,9 +53,9 @@ def iter_dataset(spec: str, n: int, hw: tuple[int, int] | None, split: str = "va
     elif ":" in spec:
         kind, folder = spec.split(":", 1)
         if kind == "realstereo":
-            from app.training.realstereo import iter_realstereo
+            from app.training.realstereo import REAL_KINDS, iter_realstereo
 
-            yield from iter_realstereo(Path(folder), split, ("kitti", "middlebury"))
+            yield from iter_realstereo(Path(folder), split, REAL_KINDS)
             return
         readers = {"kitti": datasets.iter_kitti2015, "sceneflow": datasets.iter_sceneflow,
                    "middlebury": datasets.iter_middlebury}
