@@ -78,8 +78,9 @@ def _png_complete(data: bytes, what: str) -> None:
     raise InvalidInput(f"{what} is a truncated PNG: it ends before its IEND chunk")
 
 
-def _jpeg_size(data: bytes, what: str) -> tuple[int, int]:
-    """(width, height) from the first SOF marker, skipping the segments before it by their lengths."""
+def _jpeg_frame(data: bytes, what: str) -> tuple[int, int, int, int]:
+    """(width, height, sample precision in bits, components) from the first SOF marker, skipping the
+    segments before it by their lengths."""
     pos = 2
     n = len(data)
     while pos < n:
@@ -101,10 +102,10 @@ def _jpeg_size(data: bytes, what: str) -> tuple[int, int]:
         if seg_len < 2:
             raise InvalidInput(f"{what} is a corrupt JPEG: segment length {seg_len} at byte {pos}")
         if marker in _SOF_MARKERS:
-            if pos + 7 > n:
+            if pos + 8 > n:
                 break
-            height, width = struct.unpack(">HH", data[pos + 3:pos + 7])
-            return width, height
+            precision, height, width, components = struct.unpack(">BHHB", data[pos + 2:pos + 8])
+            return width, height, precision, components
         pos += seg_len
     raise InvalidInput(f"{what} is a truncated or corrupt JPEG: no frame header (SOF) found")
 
@@ -118,7 +119,7 @@ def probe_image(data: bytes, what: str = "the image", max_pixels: int | None = N
         _png_complete(data, what)
         info = ImageInfo("png", width, height)
     elif data.startswith(JPEG_MAGIC):
-        width, height = _jpeg_size(data, what)
+        width, height, _, _ = _jpeg_frame(data, what)
         info = ImageInfo("jpeg", width, height)
     else:
         raise UnsupportedMedia(f"{what} is not a PNG or JPEG image (its first bytes are {data[:8]!r})")
@@ -129,12 +130,56 @@ def probe_image(data: bytes, what: str = "the image", max_pixels: int | None = N
     return info
 
 
-def decode_image(data: bytes, what: str = "the image", max_pixels: int | None = None) -> np.ndarray:
+def decode_image(data: bytes, what: str = "the image", max_pixels: int | None = None,
+                 min_hw: tuple[int, int] | None = None) -> np.ndarray:
     """(H, W, 3) uint8 RGB. Grey and palette images are expanded, alpha is dropped, EXIF orientation is
-    ignored (the rig is described in stored pixels). Truncated or corrupt data raises InvalidInput."""
+    ignored (the rig is described in stored pixels). Truncated or corrupt data raises InvalidInput.
+
+    ``min_hw`` = (h, w): the caller needs no more than that; a JPEG is then decoded at the smallest of the
+    scales 1/2, 1/4 and 1/8 (libjpeg's reduced IDCT, a fraction of the full decode's time) whose image is
+    still at least that large, and the result may be smaller than the header's size. None decodes it all.
+    """
+    info = probe_image(data, what, max_pixels)
+    if info.kind == "jpeg":
+        image = _decode_jpeg_opencv(data, info, what, min_hw)
+        if image is not None:
+            return image
+    return _decode_pillow(data, info, what)
+
+
+# OpenCV's JPEG decoder, at 1/1, 1/2, 1/4 and 1/8 of the size. It is the libjpeg-turbo Pillow uses here and
+# gives the same pixels, in 0.13 s at 12 MP where Pillow takes 0.28 s (docs/working-resolution.md).
+_OPENCV_JPEG_SCALES = ((8, "IMREAD_REDUCED_COLOR_8"), (4, "IMREAD_REDUCED_COLOR_4"),
+                       (2, "IMREAD_REDUCED_COLOR_2"), (1, "IMREAD_COLOR"))
+_JPEG_EOI = b"\xff\xd9"
+
+
+def _decode_jpeg_opencv(data: bytes, info: ImageInfo, what: str,
+                        min_hw: tuple[int, int] | None) -> np.ndarray | None:
+    """A baseline 8-bit grey or YCbCr JPEG that ends with its EOI marker, decoded by OpenCV; None for any
+    other JPEG (CMYK, 12-bit, or one that does not end where a complete file ends), which Pillow decodes
+    or refuses with the reason: libjpeg only warns about a truncated scan, and OpenCV passes that on as a
+    grey-filled image."""
+    _, _, precision, components = _jpeg_frame(data, what)
+    if precision != 8 or components not in (1, 3) or not data.rstrip(b"\x00").endswith(_JPEG_EOI):
+        return None
+    import cv2  # imported here: only workers decode pixels
+
+    k, flag = next((k, f) for k, f in _OPENCV_JPEG_SCALES
+                   if k == 1 or (min_hw is not None and -(-info.height // k) >= min_hw[0]
+                                 and -(-info.width // k) >= min_hw[1]))
+    bgr = cv2.imdecode(np.frombuffer(data, np.uint8), getattr(cv2, flag) | cv2.IMREAD_IGNORE_ORIENTATION)
+    expected = (-(-info.height // k), -(-info.width // k))
+    if bgr is None or bgr.shape[:2] != expected:
+        got = "nothing" if bgr is None else f"{bgr.shape[1]}x{bgr.shape[0]}"
+        raise InvalidInput(f"{what} is a corrupt JPEG: the header says {info.width}x{info.height}, the decoder "
+                           f"gave {got} at 1/{k} scale")
+    return cv2.cvtColor(bgr, cv2.COLOR_BGR2RGB)
+
+
+def _decode_pillow(data: bytes, info: ImageInfo, what: str) -> np.ndarray:
     from PIL import Image  # imported here: only workers decode pixels
 
-    info = probe_image(data, what, max_pixels)
     try:
         with Image.open(io.BytesIO(data), formats=["PNG", "JPEG"]) as img:
             if img.size != (info.width, info.height):

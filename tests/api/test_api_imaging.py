@@ -41,6 +41,39 @@ def test_jpeg_probe_baseline_and_progressive(rgb, progressive):
     assert out.shape == rgb.shape and np.abs(out.astype(int) - rgb).mean() < 6
 
 
+def _pillow_rgb(data: bytes) -> np.ndarray:
+    import io
+
+    from PIL import Image
+
+    with Image.open(io.BytesIO(data)) as img:
+        return np.asarray(img.convert("RGB"))
+
+
+@pytest.mark.parametrize("grey", [False, True])
+@pytest.mark.parametrize("progressive", [0, 1])
+def test_jpeg_decodes_to_the_pixels_pillow_gives(progressive, grey):
+    """OpenCV decodes JPEGs (faster at 12 MP); it is the same libjpeg-turbo as Pillow, pixel for pixel."""
+    rng = np.random.default_rng(2)
+    img = cv2.resize(rng.integers(0, 256, (30, 40, 3), dtype=np.uint8), (160, 120), interpolation=cv2.INTER_CUBIC)
+    img = cv2.cvtColor(img, cv2.COLOR_BGR2GRAY) if grey else img
+    data = enc(img, ".jpg", cv2.IMWRITE_JPEG_PROGRESSIVE, progressive)
+    assert np.array_equal(decode_image(data), _pillow_rgb(data))
+    # a file with bytes after its end (a phone's motion photo appends a video) still decodes
+    assert np.array_equal(decode_image(data + b"\x00\x00ftypmp42 a trailer"), _pillow_rgb(data))
+
+
+def test_a_reduced_jpeg_decode_is_the_smallest_scale_at_least_as_large_as_asked():
+    img = cv2.resize(np.random.default_rng(3).integers(0, 256, (30, 40, 3), dtype=np.uint8), (400, 300))
+    data = enc(img, ".jpg")
+    assert decode_image(data, min_hw=(70, 90)).shape == (75, 100, 3)    # 1/4: 1/8 would be 38 x 50
+    assert decode_image(data, min_hw=(76, 90)).shape == (150, 200, 3)   # 1/2
+    assert decode_image(data, min_hw=(200, 300)).shape == (300, 400, 3)
+    assert decode_image(enc(img, ".png"), min_hw=(70, 90)).shape == (300, 400, 3)  # a PNG: always all of it
+    with pytest.raises(InvalidInput, match="truncated"):
+        decode_image(data[: len(data) // 2], min_hw=(70, 90))
+
+
 @pytest.mark.parametrize("img", [np.full((9, 11), 200, np.uint8), np.full((9, 11, 4), 200, np.uint8),
                                  np.full((9, 11), 51400, np.uint16)])
 def test_grey_alpha_and_16_bit_become_rgb(img):
