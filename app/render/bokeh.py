@@ -11,6 +11,13 @@ Occlusion follows from the order: a layer covers everything behind it where its 
 over the background as a translucent fringe. Where a background layer has a hole (the pixels hidden
 by the foreground), the final colour is divided by the accumulated alpha, which fills the hole with the
 colours that are present instead of black: no dark halo around blurred foregrounds.
+
+An image larger than the working grid its disparity was computed on (a phone's 12 MP) is rendered in two
+scales (:func:`render_bokeh`'s ``work_hw``): the layers are composited on the working grid, which costs
+what a working-size picture costs, and the result is resized to the full size; the full-size image's own
+detail above that grid's resolution is then added back where the full-size map says a pixel is blurred by
+less than one working pixel. The sharp subject keeps every input pixel; what is blurred by more than a
+working pixel had no such detail left to keep.
 """
 
 from __future__ import annotations
@@ -22,8 +29,8 @@ import cv2
 import numpy as np
 
 from app.errors import InvalidInput
-from app.render.focus import (check_disparity, check_focus_xy, fill_invalid_nearest, nearest_valid_xy,
-                              postprocess_for_focus)
+from app.geometry.resample import fill_invalid_nearest, resize_map
+from app.render.focus import check_disparity, check_focus_xy, nearest_valid_xy, postprocess_for_focus
 from app.render.lens import coc_radius_px, disc_kernel
 from app.render.tone import compress_highlights, expand_highlights, linear_to_srgb8, srgb8_to_linear
 
@@ -49,6 +56,10 @@ _LAYER_RATIO = 1.3
 _MIN_DOWNSAMPLED_RADIUS = 5.0
 # Accumulated alpha below this counts as empty (only reachable far outside every layer's support).
 _ALPHA_EPS = 1e-6
+# The two-scale render finishes the full-size picture in strips of this many rows: a few MiB at a time
+# instead of several more full-size float copies of the image (each 144 MiB at 12 MP).
+_STRIP_ROWS = 128
+_DECODE_LUT = srgb8_to_linear(np.arange(256, dtype=np.uint8)).reshape(1, 256)
 
 
 def layer_radii(max_radius_px: float) -> np.ndarray:
@@ -183,7 +194,8 @@ def _check_image(image: np.ndarray, disparity_hw: tuple[int, int]) -> None:
 
 def render_bokeh(image: np.ndarray, disparity: np.ndarray, focus_xy: object,
                  strength: float = DEFAULT_STRENGTH, max_radius: float = DEFAULT_MAX_RADIUS,
-                 highlight_boost: float = 0.0, postprocess: bool = True) -> np.ndarray:
+                 highlight_boost: float = 0.0, postprocess: bool = True,
+                 work_hw: tuple[int, int] | None = None) -> np.ndarray:
     """Render a shallow depth of field focused at ``focus_xy``.
 
     Args:
@@ -200,6 +212,8 @@ def render_bokeh(image: np.ndarray, disparity: np.ndarray, focus_xy: object,
         postprocess: apply the paper's Algorithm 1 (:func:`postprocess_for_focus`) first. It blurs
             regions at the focus depth that are not connected to the focused object - meant for
             wrongly estimated ones, but real objects at that depth standing apart are blurred too.
+        work_hw: (h, w) of a working grid smaller than the image: composite there and add the image's
+            full-size detail back (module docstring); None or the image's own size renders at full size.
     Returns:
         uint8 (H, W, 3) sRGB.
     Raises:
@@ -212,6 +226,9 @@ def render_bokeh(image: np.ndarray, disparity: np.ndarray, focus_xy: object,
     max_radius = _check_number("max_radius", max_radius, upper=MAX_RADIUS_LIMIT)
     highlight_boost = _check_number("highlight_boost", highlight_boost, upper=HIGHLIGHT_BOOST_LIMIT)
     fx, fy = nearest_valid_xy(~np.isnan(d), *check_focus_xy(focus_xy, d.shape))
+    if work_hw is not None and tuple(int(v) for v in work_hw) != d.shape:
+        return _render_two_scale(image, d, (fx, fy), strength, max_radius, highlight_boost, postprocess,
+                                 (int(work_hw[0]), int(work_hw[1])))
 
     if postprocess:
         d = postprocess_for_focus(d, (fx, fy))
@@ -221,3 +238,61 @@ def render_bokeh(image: np.ndarray, disparity: np.ndarray, focus_xy: object,
     linear = expand_highlights(srgb8_to_linear(image), highlight_boost)
     blurred = composite_layers(linear, radius, layer_radii(max_radius))
     return linear_to_srgb8(compress_highlights(blurred, highlight_boost))
+
+
+def _linear(image: np.ndarray, highlight_boost: float) -> np.ndarray:
+    """Linear light of an sRGB image, highlights expanded (cv2.LUT: srgb8_to_linear's values, 5x faster)."""
+    return expand_highlights(cv2.LUT(image, _DECODE_LUT), highlight_boost)
+
+
+def _render_two_scale(image: np.ndarray, d: np.ndarray, focus: tuple[int, int], strength: float, max_radius: float,
+                      highlight_boost: float, postprocess: bool, work_hw: tuple[int, int]) -> np.ndarray:
+    """:func:`render_bokeh` composited on the ``work_hw`` grid, with the image's detail added back at its size.
+
+    ``d``: the checked (H, W) map, NaN = invalid; ``focus``: a valid pixel of it.
+    """
+    H, W = d.shape
+    h, w = work_hw
+    if not (8 <= h <= H and 8 <= w <= W):
+        raise InvalidInput(f"a render grid of {w}x{h} must lie between 8x8 and the image's {W}x{H}")
+    s = W / w  # input px per working px, along x (the axis disparities measure)
+    d_w = resize_map(d, work_hw) / np.float32(s)
+    fx, fy = focus
+    fw = nearest_valid_xy(np.isfinite(d_w), min(w - 1, int((fx + 0.5) * w / W)), min(h - 1, int((fy + 0.5) * h / H)))
+    filled_w = fill_invalid_nearest(d_w)
+    post_w = fill_invalid_nearest(postprocess_for_focus(d_w, fw)) if postprocess else filled_w
+    # the focus keeps the disparity the full-size map has there, as the single-scale render does
+    focus_d = float(d[fy, fx])
+    radius_w = coc_radius_px(post_w, focus_d / s, strength, max_radius / s)
+    linear = _linear(image, highlight_boost)
+    linear_w = cv2.resize(linear, (w, h), interpolation=cv2.INTER_AREA)
+    blurred_w = composite_layers(linear_w, radius_w, layer_radii(max_radius / s))
+    # Algorithm 1's suppression, as a factor the full-size disparity takes from the working grid (when it
+    # suppressed anything), and the working grid's radius for the pixels the full-size map has no value for
+    suppressed = not np.array_equal(post_w, filled_w)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        factor_w = np.where(filled_w > 0, post_w / filled_w, 1).astype(np.float32) if suppressed else None
+    holes = bool(np.isnan(d).any())
+    coarse_w = np.abs(radius_w) * np.float32(s) if holes else None
+    out = np.empty_like(image)
+    u = ((np.arange(W, dtype=np.float32) + 0.5) * np.float32(w / W) - 0.5)[None, :]
+    for y0 in range(0, H, _STRIP_ROWS):
+        y1 = min(H, y0 + _STRIP_ROWS)
+        v = ((np.arange(y0, y1, dtype=np.float32) + 0.5) * np.float32(h / H) - 0.5)[:, None]
+        map_x, map_y = np.repeat(u, y1 - y0, axis=0), np.repeat(v, W, axis=1)
+
+        def up(grid: np.ndarray) -> np.ndarray:
+            return cv2.remap(grid, map_x, map_y, cv2.INTER_LINEAR, borderMode=cv2.BORDER_REPLICATE)
+
+        # Detail the working grid cannot hold, kept in proportion to how little the full-size map blurs a
+        # pixel: all of it in focus, none from one working pixel of radius on.
+        d_strip = d[y0:y1] if factor_w is None else d[y0:y1] * up(factor_w)
+        radius = np.abs(coc_radius_px(np.nan_to_num(d_strip, nan=focus_d) if holes else d_strip, focus_d, strength,
+                                      max_radius))
+        if holes:
+            radius = np.where(np.isnan(d_strip), up(coarse_w), radius)
+        keep = np.clip(1.0 - radius / np.float32(s), 0.0, 1.0)
+        detail = cv2.subtract(linear[y0:y1], up(linear_w))
+        blurred = cv2.add(up(blurred_w), cv2.multiply(detail, cv2.merge([keep, keep, keep])))
+        out[y0:y1] = linear_to_srgb8(compress_highlights(blurred, highlight_boost))
+    return out

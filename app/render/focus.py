@@ -1,5 +1,6 @@
-"""The focus point and the disparity map the renderer trusts: parameter checks, filling invalid pixels
-and the paper's focus post-processing (TW-SMNet, Algorithm 1).
+"""The focus point and the disparity map the renderer trusts: parameter checks and the paper's focus
+post-processing (TW-SMNet, Algorithm 1). Filling invalid pixels is
+:func:`app.geometry.resample.fill_invalid_nearest`.
 
 Disparity maps are float32 (H, W) in pixels, larger = nearer; NaN or +-inf mark invalid pixels.
 Focus points are (x, y) in image pixels, x along the width.
@@ -72,30 +73,6 @@ def nearest_valid_xy(valid: np.ndarray, x: int, y: int) -> tuple[int, int]:
     ys, xs = np.nonzero(valid)
     i = int(np.argmin((xs - x) ** 2 + (ys - y) ** 2))
     return int(xs[i]), int(ys[i])
-
-
-def fill_invalid_nearest(disparity: np.ndarray) -> np.ndarray:
-    """Each NaN pixel takes the disparity of its nearest valid pixel.
-
-    Nearest-neighbour filling (not interpolation) keeps depth edges as steps, so a hole next to a
-    foreground object is filled by either the object or the background, never by a depth in between
-    that would get a blur of its own.
-
-    Args:
-        disparity: float32 (H, W), NaN = invalid, at least one valid pixel.
-    Returns:
-        float32 (H, W) with no NaN; valid pixels unchanged.
-    """
-    invalid = np.isnan(disparity)
-    if not invalid.any():
-        return disparity.copy()
-    # cv2 measures from non-zero pixels to the nearest zero pixel; DIST_LABEL_PIXEL gives every valid
-    # (zero) pixel its own label and every pixel the label of its nearest valid one.
-    _, labels = cv2.distanceTransformWithLabels(invalid.astype(np.uint8), cv2.DIST_L2, 5,
-                                                labelType=cv2.DIST_LABEL_PIXEL)
-    value_of_label = np.zeros(int(labels.max()) + 1, np.float32)
-    value_of_label[labels[~invalid]] = disparity[~invalid]
-    return value_of_label[labels]
 
 
 def suppress_disparity(disparity_px: np.ndarray, depth_px: np.ndarray) -> np.ndarray:

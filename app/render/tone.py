@@ -39,8 +39,9 @@ def srgb8_to_linear(image: np.ndarray) -> np.ndarray:
 
 def linear_to_srgb8(linear: np.ndarray) -> np.ndarray:
     """float linear light (any shape; clipped to [0, 1]) to uint8 sRGB, same shape."""
-    idx = np.rint(np.clip(linear, 0.0, 1.0) * _ENCODE_STEPS).astype(np.int32)
-    return _ENCODE_LUT[idx]
+    idx = np.clip(linear, 0.0, 1.0) * _ENCODE_STEPS
+    np.rint(idx, out=idx)
+    return _ENCODE_LUT[idx.astype(np.uint16)]  # 16-bit indices: the table's size, half the memory traffic
 
 
 def _check_boost(boost: float) -> None:

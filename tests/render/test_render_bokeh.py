@@ -162,3 +162,27 @@ def test_bad_images_and_maps_are_refused(make_texture):
         render_bokeh(img.astype(np.float32), d, (10, 10))
     with pytest.raises(InvalidInput, match="160x96"):
         render_bokeh(img[:50], d, (10, 10))
+
+
+# -- two scales: an image larger than the grid its disparity was computed on -------------------------------
+def test_a_two_scale_render_keeps_the_focused_plane_and_blurs_the_rest_like_the_full_render(make_texture,
+                                                                                             sharpness):
+    img = make_texture(240, 400)
+    d = np.full((240, 400), 10.0, np.float32)
+    d[:, :200] = 40.0
+    full = render_bokeh(img, d, (60, 120), strength=0.5)
+    two = render_bokeh(img, d, (60, 120), strength=0.5, work_hw=(60, 100))
+    assert two.shape == img.shape
+    # in focus: every input pixel's detail is kept (2 x 2 blocks, finer than the 4x smaller grid)
+    assert np.abs(two[:, :190].astype(int) - img[:, :190]).max() <= 1
+    # out of focus: as blurred as the full-size render, and close to it
+    rows, cols = slice(20, 220), slice(240, 380)
+    assert sharpness(two, rows, cols) < 0.1 * sharpness(img, rows, cols)
+    assert np.abs(two[rows, cols].astype(int) - full[rows, cols]).mean() < 3
+
+
+def test_a_render_grid_of_the_images_size_is_the_full_size_render(make_texture):
+    img, d = step_scene(make_texture)
+    assert np.array_equal(render_bokeh(img, d, (20, 48), work_hw=d.shape), render_bokeh(img, d, (20, 48)))
+    with pytest.raises(InvalidInput, match="render grid"):
+        render_bokeh(img, d, (20, 48), work_hw=(4, 4))

@@ -2,8 +2,9 @@ import numpy as np
 import pytest
 
 from app.errors import InvalidInput
+from app.geometry.resample import fill_invalid_nearest
 from app.render import postprocess_for_focus
-from app.render.focus import BAND_HIGH, BAND_LOW, check_focus_xy, fill_invalid_nearest, suppress_disparity
+from app.render.focus import BAND_HIGH, BAND_LOW, check_focus_xy, suppress_disparity
 
 BACKGROUND, NEAR = 5.0, 40.0
 
