@@ -89,6 +89,18 @@ def pair() -> Pair:
     return render_pair()
 
 
+@pytest.fixture(scope="session")
+def make_pair():
+    """:func:`render_pair`, for tests that need a pair of another size or disparity."""
+    return render_pair
+
+
+@pytest.fixture(scope="session")
+def large_pair() -> Pair:
+    """0.16 MP: larger than the smallest working budget a request may ask for (65536 pixels)."""
+    return render_pair((256, 640), disparity_px=6)
+
+
 # -- a small real-stereo folder ------------------------------------------------------------------
 REALSTEREO_HEADER = "scene\tdataset\twidth\theight\tgt_file\tscale_divisor\tdmin\tdmax\tvalid_frac\tsynthetic\n"
 

@@ -16,7 +16,7 @@ FOV whose match lies left of the tele image), the result is NaN.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import cv2
 import numpy as np
@@ -37,7 +37,9 @@ class SgbmConfig:
     Middlebury rooms, by the mean of their D1-all through the completion; docs/tuning.md);
     ``max_disparity_wide_px`` is that split's 99.9th percentile inside the tele FOV (KITTI-size images,
     about 1240 px wide). It is a property of the rig and image size, so a deployment should set it for its
-    camera (it also sets SGBM's cost: numDisparities grows with it).
+    camera (it also sets SGBM's cost: numDisparities grows with it). A pair larger than the service's
+    working budget is matched on a smaller working grid (:mod:`app.geometry.working_size`) with the range of
+    :meth:`on_work_grid`, which follows the grid's size.
 
     Attributes:
         max_disparity_wide_px: the largest disparity expected, in wide pixels; numDisparities is this times
@@ -58,6 +60,8 @@ class SgbmConfig:
         wls_lambda, wls_sigma: WLS filter parameters.
         match_right_band: also match the band of up to ``max_disparity_wide_px`` wide columns right of the
             tele FOV, whose near objects the tele image sees (module docstring); False matches the FOV only.
+        reference_pixels: the picture size (pixels) whose range ``max_disparity_wide_px`` is, for a pair
+            matched on a reduced working grid (:meth:`on_work_grid`).
     """
 
     max_disparity_wide_px: float = 104.0
@@ -75,12 +79,26 @@ class SgbmConfig:
     wls_lambda: float = 8000.0
     wls_sigma: float = 1.5
     match_right_band: bool = True
+    reference_pixels: int = 300_000
 
     def __post_init__(self) -> None:
-        if not (self.max_disparity_wide_px > 0 and self.block_size >= 1 and self.block_size % 2 == 1):
+        if not (self.max_disparity_wide_px > 0 and self.block_size >= 1 and self.block_size % 2 == 1
+                and self.reference_pixels > 0):
             raise InvalidInput(f"invalid SGBM config {self}")
         if self.photometric not in ("meanstd", "hist"):
             raise InvalidInput(f"photometric must be 'meanstd' or 'hist', got {self.photometric!r}")
+
+    def on_work_grid(self, work_hw: tuple[int, int]) -> SgbmConfig:
+        """The settings for a pair reduced to a working grid of ``work_hw`` = (h, w): the search range is
+        ``max_disparity_wide_px`` times the grid's linear size over a ``reference_pixels`` picture's.
+
+        A disparity is a fraction of the picture's width whatever its resolution. A fixed 104 px let near
+        things of a 12-MP photo fall beyond the search; counted on the working grid and scaled this way, a
+        close-up at 12 MP (reduced to, say, 816 x 612) and the same scene at 0.3 MP (632 x 474, matched at
+        its own size with 104 px) search the same fraction of their width (16 %). A pair at or below the
+        working budget keeps ``max_disparity_wide_px`` as tuned."""
+        scale = math.sqrt(int(work_hw[0]) * int(work_hw[1]) / self.reference_pixels)
+        return replace(self, max_disparity_wide_px=self.max_disparity_wide_px * scale)
 
 
 def num_disparities(max_disparity_wide_px: float, rig: TeleWideRig) -> int:

@@ -4,6 +4,9 @@ Each mode of :data:`app.inference.modes.FUSION_MODES` is a composition of a few 
 single-image branch, the classical completion, RGBD-SHG-SIDENet, SHG-Fusion, decision selection, the
 FGS seam). A :class:`_Run` memoises every stage, so a network output that two stages share is computed
 once per request, and MT-TW-SMNet's shared feature extractor runs once for both of its branches.
+
+A request that names a working grid smaller than its wide image runs every stage on that grid and gets its
+answer back at the input size (:mod:`app.inference.working_resolution`); any other runs at its own size.
 """
 
 from __future__ import annotations
@@ -20,6 +23,7 @@ from app.fusion.decision import Source, decision_select
 from app.fusion.scale import measured_scale
 from app.fusion.seam import SeamConfig, smooth_seam
 from app.fusion.sparse import sample_sparse
+from app.fusion.upsampling import UpsampleConfig
 from app.fusion.completion import (
     CompletionConfig,
     complete_surround,
@@ -30,6 +34,7 @@ from app.fusion.completion import (
 )
 from app.geometry import TeleWideRig
 from app.geometry.work_grid import work_scale
+from app.geometry.working_size import is_reduced
 from app.inference.availability import ModeAvailability
 from app.inference.modes import (
     AUTO_OTHER_MODE,
@@ -42,6 +47,7 @@ from app.inference.modes import (
 )
 from app.inference.predictor import MapEstimate
 from app.inference.registry import ModelRegistry
+from app.inference.working_resolution import from_work_grid, to_work_grid
 
 # Which stages of MT-TW-SMNet each mode reads, so that one forward pass computes exactly those.
 _NEEDS_SIDE = {"side", "ds", "ds_fgs"}
@@ -49,18 +55,23 @@ _NEEDS_SIDE = {"side", "ds", "ds_fgs"}
 
 @dataclass(frozen=True)
 class PipelineRequest:
-    """wide: (H, W, 3) uint8 RGB; tele: (h, w, 3) uint8 RGB; rig: where the tele FOV lies."""
+    """wide: (H, W, 3) uint8 RGB; tele: (h, w, 3) uint8 RGB; rig: where the tele FOV lies. work_hw: the
+    (h, w) grid the stages run on (:func:`app.geometry.working_size.work_hw_for_budget`); None or the wide
+    image's own size runs them at that size. With a smaller grid the tele may come at a reduced size
+    (:func:`app.inference.working_resolution.to_work_grid`)."""
 
     wide: np.ndarray
     tele: np.ndarray
     rig: TeleWideRig
     mode: str
     stereo: StereoSource = StereoSource.learned
+    work_hw: tuple[int, int] | None = None
 
 
 @dataclass(frozen=True)
 class PipelineResult:
-    """disparity: (H, W) float32 in wide pixels, NaN = invalid; confidence: (H, W) float32 in [0, 1]."""
+    """disparity: (H, W) float32 in wide pixels, NaN = invalid; confidence: (H, W) float32 in [0, 1];
+    work_hw: the (h, w) grid the stages ran on (the wide image's own size when it was not reduced)."""
 
     disparity: np.ndarray
     confidence: np.ndarray
@@ -68,6 +79,7 @@ class PipelineResult:
     stereo: StereoSource
     models: tuple[str, ...]
     timings_ms: dict[str, float] = field(default_factory=dict)
+    work_hw: tuple[int, int] | None = None
 
 
 def _select(centre: MapEstimate, surround: MapEstimate, rig: TeleWideRig, region: np.ndarray) -> MapEstimate:
@@ -82,21 +94,32 @@ class Pipeline(ModeAvailability):
 
     def __init__(self, registry: ModelRegistry, classical: SgbmConfig | None = None,
                  surround: CompletionConfig | None = None, seam: SeamConfig | None = None,
-                 preferred_stereo: StereoSource | str = StereoSource.classical) -> None:
+                 preferred_stereo: StereoSource | str = StereoSource.classical,
+                 upsample: UpsampleConfig | None = None) -> None:
         super().__init__(registry, preferred_stereo)
         self.classical = classical or SgbmConfig()
         self.surround = surround or CompletionConfig()
         self.seam = seam or SeamConfig()
+        self.upsample = upsample or UpsampleConfig()
 
     def run(self, request: PipelineRequest) -> PipelineResult:
         self.check(request.mode, request.stereo)
-        run = _Run(self, request)
         t0 = time.perf_counter()
+        full_size = request
+        reduced = request.work_hw is not None and is_reduced(request.rig.wide_hw, request.work_hw)
+        if reduced:
+            pair = to_work_grid(request.wide, request.tele, request.rig, request.work_hw)
+            request = replace(request, wide=pair.wide, tele=pair.tele, rig=pair.rig, work_hw=None)
+        run = _Run(self, request, reduced)
+        if reduced:
+            run.timings_ms["downscale"] = (time.perf_counter() - t0) * 1000
         mode = run.resolved_mode(request.mode)
         est = run.mode_output(mode)
+        if reduced:
+            est = run._timed("upsample", lambda: from_work_grid(est, full_size.wide, self.upsample))
         run.timings_ms["pipeline"] = (time.perf_counter() - t0) * 1000
         return PipelineResult(est.disparity, est.confidence, mode, StereoSource(request.stereo),
-                              tuple(run.models_used), dict(run.timings_ms))
+                              tuple(run.models_used), dict(run.timings_ms), tuple(request.rig.wide_hw))
 
     def run_modes(self, request: PipelineRequest, modes: list[str]) -> dict[str, PipelineResult]:
         """Several modes of one pair from one run, so the stages they share (the stereo, the completion,
@@ -153,16 +176,22 @@ class Pipeline(ModeAvailability):
             if not (np.isfinite(result.confidence).all() and np.isfinite(result.disparity).any()):
                 raise ModelIntegrityError(f"the warm-up of mode {choice[0]} with stereo={choice[1].value} gave a "
                                           f"non-finite answer; models: {', '.join(result.models) or 'none'}")
+        # and a pair larger than the working budget: down to a working grid, the answer back up
+        t0 = time.perf_counter()
+        self.run(PipelineRequest(wide, tele, rig, "prop", StereoSource.classical, (hw[0] // 2, hw[1] // 2)))
+        timings["prop/classical on a working grid"] = (time.perf_counter() - t0) * 1000
         return timings
 
 
 class _Run:
     """The memoised stages of one request."""
 
-    def __init__(self, pipeline: Pipeline, request: PipelineRequest) -> None:
+    def __init__(self, pipeline: Pipeline, request: PipelineRequest, reduced: bool = False) -> None:
         self.p = pipeline
         self.req = request
         self.rig = request.rig
+        # a pair on a reduced working grid searches a range that follows the grid (SgbmConfig.on_work_grid)
+        self.classical = pipeline.classical.on_work_grid(request.rig.wide_hw) if reduced else pipeline.classical
         self.learned = StereoSource(request.stereo) == StereoSource.learned
         self.timings_ms: dict[str, float] = {}
         self.models_used: list[str] = []
@@ -196,14 +225,14 @@ class _Run:
         if self.learned:
             return self._mt[0]
         disp, conf = self._timed("sgbm", lambda: classical_stereo(self.req.wide, self.req.tele, self.rig,
-                                                                  self.p.classical))
+                                                                  self.classical))
         return MapEstimate(disp, conf)
 
     @cached_property
     def stereo_region(self) -> np.ndarray:
         """Where the stereo estimate is measured and trusted: the tele FOV for the learned stereo (its
         surround is the single-image branch's guess), the FOV and its right band for SGBM."""
-        return self.rig.tele_mask() if self.learned else stereo_region(self.p.classical, self.rig)
+        return self.rig.tele_mask() if self.learned else stereo_region(self.classical, self.rig)
 
     @cached_property
     def centre(self) -> MapEstimate:

@@ -122,7 +122,8 @@ def test_warmup_runs(pipeline):
 
 def test_warmup_reaches_every_stage_in_two_runs_and_checks_the_answer(pipeline, empty_store, monkeypatch):
     """Two runs (full with classical stereo, ds_fgs with learned) reach every stage and every loaded
-    network; without models, prop alone. A model that answers NaN stops the worker from being ready."""
+    network, and a third the working grid's resampling; without models, prop alone (and on a working
+    grid). A model that answers NaN stops the worker from being ready."""
     from app.errors import ModelIntegrityError
 
     seen: list[tuple[str, set[str]]] = []
@@ -135,11 +136,13 @@ def test_warmup_reaches_every_stage_in_two_runs_and_checks_the_answer(pipeline, 
 
     monkeypatch.setattr(Pipeline, "run", spy)
     timings = pipeline.warmup()
-    assert list(timings) == ["full/classical", "ds_fgs/learned"]
+    assert list(timings) == ["full/classical", "ds_fgs/learned", "prop/classical on a working grid"]
     stages = set().union(*(s for _, s in seen))
-    assert {"sgbm", "completion", "mt-tw-smnet", "rgbd-shg-sidenet", "shg-fusion", "fgs"} <= stages
+    assert {"sgbm", "completion", "mt-tw-smnet", "rgbd-shg-sidenet", "shg-fusion", "fgs", "downscale",
+            "upsample"} <= stages
     seen.clear()
-    assert list(Pipeline(ModelRegistry.load(empty_store)).warmup()) == ["prop/classical"]
+    assert list(Pipeline(ModelRegistry.load(empty_store)).warmup()) == ["prop/classical",
+                                                                        "prop/classical on a working grid"]
 
     def nan_answer(self, request):
         result = run(self, request)
