@@ -143,6 +143,22 @@ paths:
           description: Wide-tele baseline, metres.
           title: Baseline M
         description: Wide-tele baseline, metres.
+      - name: work_pixels
+        in: query
+        required: false
+        schema:
+          anyOf:
+          - type: integer
+          - type: 'null'
+          description: 'The working budget for this request, in pixels: a pair whose wide image has more is matched,
+            completed and fused on the largest grid with its aspect within it, and answered at its own size (X-Work-Size
+            says which grid). Default: the service''s (TW_WORK_PIXELS); between 65536 and TW_MAX_WORK_PIXELS, else
+            422. Larger is slower and, past the pair''s own detail, not better (docs/working-resolution.md).'
+          title: Work Pixels
+        description: 'The working budget for this request, in pixels: a pair whose wide image has more is matched,
+          completed and fused on the largest grid with its aspect within it, and answered at its own size (X-Work-Size
+          says which grid). Default: the service''s (TW_WORK_PIXELS); between 65536 and TW_MAX_WORK_PIXELS, else
+          422. Larger is slower and, past the pair''s own detail, not better (docs/working-resolution.md).'
       requestBody:
         required: true
         content:
@@ -178,6 +194,12 @@ paths:
                 type: string
             Content-Disposition:
               description: inline, with a filename such as disparity.png, depth.npy or bokeh.jpg.
+              schema:
+                type: string
+            X-Work-Size:
+              description: 'The working grid the stages ran on, as WxH pixels: the input''s own size when it has
+                at most the working budget''s pixels (TW_WORK_PIXELS, or the request''s work_pixels), else the largest
+                grid with its aspect within that budget. The answer is at the input''s size either way.'
               schema:
                 type: string
             X-Tele-Rig:
@@ -386,6 +408,22 @@ paths:
           description: jpeg or png.
           default: jpeg
         description: jpeg or png.
+      - name: work_pixels
+        in: query
+        required: false
+        schema:
+          anyOf:
+          - type: integer
+          - type: 'null'
+          description: 'The working budget for this request, in pixels: a pair whose wide image has more is matched,
+            completed and fused on the largest grid with its aspect within it, and answered at its own size (X-Work-Size
+            says which grid). Default: the service''s (TW_WORK_PIXELS); between 65536 and TW_MAX_WORK_PIXELS, else
+            422. Larger is slower and, past the pair''s own detail, not better (docs/working-resolution.md).'
+          title: Work Pixels
+        description: 'The working budget for this request, in pixels: a pair whose wide image has more is matched,
+          completed and fused on the largest grid with its aspect within it, and answered at its own size (X-Work-Size
+          says which grid). Default: the service''s (TW_WORK_PIXELS); between 65536 and TW_MAX_WORK_PIXELS, else
+          422. Larger is slower and, past the pair''s own detail, not better (docs/working-resolution.md).'
       requestBody:
         required: true
         content:
@@ -419,6 +457,12 @@ paths:
                 type: string
             Content-Disposition:
               description: inline, with a filename such as disparity.png, depth.npy or bokeh.jpg.
+              schema:
+                type: string
+            X-Work-Size:
+              description: 'The working grid the stages ran on, as WxH pixels: the input''s own size when it has
+                at most the working budget''s pixels (TW_WORK_PIXELS, or the request''s work_pixels), else the largest
+                grid with its aspect within that budget. The answer is at the input''s size either way.'
               schema:
                 type: string
             X-Tele-Rig:
@@ -1281,6 +1325,20 @@ components:
       - corners_px
       title: TeleRig
       type: object
+    WorkSize:
+      description: The grid the stages ran on (the input's own size when it is within the working budget).
+      properties:
+        width:
+          title: Width
+          type: integer
+        height:
+          title: Height
+          type: integer
+      required:
+      - width
+      - height
+      title: WorkSize
+      type: object
     MapSummary:
       description: 'format=json: statistics of the map over its valid pixels, and where the time went.'
       properties:
@@ -1301,6 +1359,13 @@ components:
           - type: 'null'
           default: null
           description: The rig the answer was computed with.
+        work_size:
+          anyOf:
+          - $ref: '#/components/schemas/WorkSize'
+          - type: 'null'
+          default: null
+          description: The working grid the answer was computed on; the map itself is at the input's size (width,
+            height).
         output:
           title: Output
           type: string

@@ -17,6 +17,7 @@ from pydantic import Field, PrivateAttr, SecretStr, field_validator, model_valid
 from pydantic_settings import BaseSettings, NoDecode, SettingsConfigDict
 
 from app.credentials import check_secret, read_keys_file
+from app.geometry.working_size import MIN_WORK_PIXELS
 from app.inference.cpu_budget import available_cpus, threads_per_worker
 from app.inference.modes import DEFAULT_MODE, FUSION_MODES
 from app.inference.onnx_files import default_cache
@@ -52,6 +53,16 @@ class Settings(BaseSettings):
     max_pixels: int = Field(4096 * 4096, ge=64 * 64,
                             description="Limit on the pixels an image declares in its header, checked "
                                         "before it is decoded.")
+    # docs/working-resolution.md: at 0.5 MP a KITTI frame (1242x375) still runs at its own size, and a
+    # 12-MP pair is answered in about 12 times SGBM's time on it.
+    work_pixels: int = Field(500_000, ge=MIN_WORK_PIXELS,
+                             description="Working budget: a wide image with more pixels is matched, completed and "
+                                         "fused on a grid of at most this many pixels with its aspect, and the "
+                                         "disparity comes back to the input size (edge-aware); a request may ask "
+                                         "for another budget with work_pixels. Smaller pairs run at their own size.")
+    max_work_pixels: int = Field(4_000_000, ge=MIN_WORK_PIXELS,
+                                 description="The largest working budget a request may ask for (work_pixels); "
+                                             "time and memory grow with it.")
     default_mode: str = Field(DEFAULT_MODE, description="Fusion mode of requests that do not name one; when the "
                                                         "loaded models cannot run it, prop (needs no model).")
     default_stereo: Literal["classical", "learned"] = Field(
@@ -157,6 +168,13 @@ class Settings(BaseSettings):
         if self.admin_token is not None and self.admin_token.get_secret_value() in self.client_keys:
             raise ValueError("admin_token is also a client API key, so every client could change the default mode; "
                              "give the operator a token of its own")
+        return self
+
+    @model_validator(mode="after")
+    def _work_budget_within_its_limit(self) -> Settings:
+        if self.work_pixels > self.max_work_pixels:
+            raise ValueError(f"work_pixels ({self.work_pixels}) is above max_work_pixels ({self.max_work_pixels}); "
+                             "raise TW_MAX_WORK_PIXELS or lower TW_WORK_PIXELS")
         return self
 
     @model_validator(mode="after")

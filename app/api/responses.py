@@ -7,6 +7,7 @@ import re
 
 from fastapi.responses import JSONResponse, Response
 
+from app.geometry.working_size import format_hw
 from app.services.inference import ServiceResult
 
 _TOKEN = re.compile(r"[^A-Za-z0-9!#$%&'*+.^_`|~-]")
@@ -20,6 +21,9 @@ RESULT_HEADERS = {
     "X-Models": "The models that ran, as name@version, comma-separated (empty when none did).",
     "Server-Timing": "queue (waiting for a worker), inference (inside the worker) and each stage, in ms.",
     "Content-Disposition": "inline, with a filename such as disparity.png, depth.npy or bokeh.jpg.",
+    "X-Work-Size": "The working grid the stages ran on, as WxH pixels: the input's own size when it has at most "
+                   "the working budget's pixels (TW_WORK_PIXELS, or the request's work_pixels), else the largest "
+                   "grid with its aspect within that budget. The answer is at the input's size either way.",
     "X-Tele-Rig": "The rig the answer was computed with, as compact JSON (the TeleRig schema): source "
                   "(centred, rect or auto), rect (x0,y0,x1,y1 wide px, half-open), zoom, rotation_deg, "
                   "corners_px and, for rig=auto, the estimate (inliers, residual_px, model, x_source, ...).",
@@ -45,6 +49,8 @@ def result_headers(res: ServiceResult) -> dict[str, str]:
         headers["X-Output"] = res.output
     if res.disparity_source is not None:
         headers["X-Disparity-Source"] = res.disparity_source
+    if r.work_hw is not None:
+        headers["X-Work-Size"] = format_hw(r.work_hw)
     if r.rig is not None:
         headers["X-Tele-Rig"] = json.dumps(r.rig, separators=(",", ":"), allow_nan=False)
     return headers
@@ -56,7 +62,9 @@ def binary_response(res: ServiceResult) -> Response:
 
 def summary_response(res: ServiceResult) -> JSONResponse:
     r = res.result
-    body = {"mode": r.mode, "stereo": r.stereo, "models": list(r.models), "rig": r.rig, **(r.summary or {}),
+    work_size = None if r.work_hw is None else {"width": int(r.work_hw[1]), "height": int(r.work_hw[0])}
+    body = {"mode": r.mode, "stereo": r.stereo, "models": list(r.models), "rig": r.rig, "work_size": work_size,
+            **(r.summary or {}),
             "queue_ms": round(res.queue_ms, 3), "inference_ms": round(res.inference_ms, 3),
             "timings_ms": {k: round(v, 3) for k, v in r.timings_ms.items()}}
     return JSONResponse(body, headers=result_headers(res))

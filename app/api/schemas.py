@@ -141,6 +141,13 @@ class TeleRig(BaseModel):
     time_ms: float | None = Field(None, description="auto: estimation and rectification time.")
 
 
+class WorkSize(BaseModel):
+    """The grid the stages ran on (the input's own size when it is within the working budget)."""
+
+    width: int
+    height: int
+
+
 class MapSummary(BaseModel):
     """format=json: statistics of the map over its valid pixels, and where the time went."""
 
@@ -148,6 +155,8 @@ class MapSummary(BaseModel):
     stereo: str
     models: list[str]
     rig: TeleRig | None = Field(None, description="The rig the answer was computed with.")
+    work_size: WorkSize | None = Field(None, description="The working grid the answer was computed on; the "
+                                                         "map itself is at the input's size (width, height).")
     output: str
     unit: str
     width: int

@@ -47,7 +47,9 @@ class Rig:
 @dataclass(frozen=True)
 class DisparityJob:
     """wide, tele: PNG/JPEG bytes. output: disparity (wide px), depth (m; needs focal_px and
-    baseline_m) or confidence ([0, 1]). format: a map format of :mod:`app.formats` or "json"."""
+    baseline_m) or confidence ([0, 1]). format: a map format of :mod:`app.formats` or "json". work_hw: the
+    working grid (h, w) the stages run on (:func:`app.geometry.working_size.work_hw_for_budget`); None or
+    the wide image's size: its own size."""
 
     wide: bytes
     tele: bytes
@@ -59,13 +61,15 @@ class DisparityJob:
     focal_px: float | None = None
     baseline_m: float | None = None
     max_pixels: int | None = None
+    work_hw: tuple[int, int] | None = None
 
 
 @dataclass(frozen=True)
 class BokehJob:
     """wide: PNG/JPEG bytes; then either tele (the disparity is computed with mode/stereo) or a
     precomputed disparity (.npy, KITTI PNG or PFM bytes, wide-sized). focus_xy in wide pixels;
-    strength/max_radius None use the renderer's defaults. format: "jpeg" or "png"."""
+    strength/max_radius None use the renderer's defaults. format: "jpeg" or "png". work_hw: as
+    :class:`DisparityJob`'s; the render composites on it too (:func:`app.render.render_bokeh`)."""
 
     wide: bytes
     focus_xy: tuple[int, int]
@@ -78,6 +82,7 @@ class BokehJob:
     max_radius: int | None = None
     format: str = "jpeg"
     max_pixels: int | None = None
+    work_hw: tuple[int, int] | None = None
 
 
 Job = Union[DisparityJob, BokehJob]
@@ -96,6 +101,7 @@ class JobResult:
     timings_ms: dict[str, float] = field(default_factory=dict)
     summary: dict[str, Any] | None = None
     rig: dict[str, Any] | None = None  # the rig the answer was computed with (ResolvedRig.to_dict)
+    work_hw: tuple[int, int] | None = None  # the grid it was computed (or, for a bokeh, composited) on
 
 
 def setup(store: str | Path, warmup: bool = True, backend: str = "torch",
@@ -155,17 +161,37 @@ class _Clock:
         return out
 
 
-def _run_pipeline(pipeline: Pipeline, wide: np.ndarray, tele: np.ndarray, rig: Rig, mode: str, stereo: str,
-                  clock: _Clock):
-    """(the pipeline's result, the rig it ran with as :meth:`ResolvedRig.to_dict`)."""
+def _decode_pair(job: DisparityJob | BokehJob, clock: _Clock) -> tuple[np.ndarray, np.ndarray, tuple[int, int]]:
+    """The wide image, the tele image and the tele's own (h, w). On a reduced working grid with the nominal
+    rig, whose tele the sizes alone place, the tele is decoded only as large as the grid needs (a JPEG at
+    1/2, 1/4 or 1/8 scale); rig=auto matches features on the whole tele."""
+    from app.geometry import TeleWideRig
+    from app.geometry.working_size import is_reduced, rig_on_work_grid
+    from app.imaging import decode_image, probe_image
+
+    wide = clock("decode", lambda: decode_image(job.wide, "the wide image", job.max_pixels))
+    tele_hw = probe_image(job.tele, "the tele image", job.max_pixels).hw
+    min_hw = None
+    if job.work_hw is not None and is_reduced(wide.shape[:2], job.work_hw) and job.rig.mode == "nominal":
+        nominal = TeleWideRig.for_images(wide.shape[:2], tele_hw, job.rig.zoom, job.rig.tele_rect)
+        min_hw = rig_on_work_grid(nominal, job.work_hw).tele_hw
+    tele = clock("decode", lambda: decode_image(job.tele, "the tele image", job.max_pixels, min_hw))
+    return wide, tele, tele_hw
+
+
+def _run_pipeline(pipeline: Pipeline, job: DisparityJob | BokehJob, clock: _Clock):
+    """(the wide image, the pipeline's result, the rig it ran with as :meth:`ResolvedRig.to_dict`)."""
     from app.geometry.rig_estimation import resolve_rig
     from app.inference.pipeline import PipelineRequest
 
-    resolved = clock("rig", lambda: resolve_rig(wide, tele, rig.zoom, rig.tele_rect, rig.mode, rig.tele_x0))
-    result = pipeline.run(PipelineRequest(wide, resolved.tele, resolved.rig, mode, stereo))
+    wide, tele, tele_hw = _decode_pair(job, clock)
+    rig = job.rig
+    resolved = clock("rig", lambda: resolve_rig(wide, tele, rig.zoom, rig.tele_rect, rig.mode, rig.tele_x0,
+                                                tele_hw=tele_hw))
+    result = pipeline.run(PipelineRequest(wide, resolved.tele, resolved.rig, job.mode, job.stereo, job.work_hw))
     for k, v in result.timings_ms.items():
         clock.ms[k] = clock.ms.get(k, 0.0) + v
-    return result, resolved.to_dict()
+    return wide, result, resolved.to_dict()
 
 
 def summarize(values: np.ndarray, output: str) -> dict[str, Any]:
@@ -187,12 +213,9 @@ def summarize(values: np.ndarray, output: str) -> dict[str, Any]:
 def _disparity(pipeline: Pipeline, job: DisparityJob) -> JobResult:
     from app.formats import BUNDLE_FORMAT, EXTENSIONS, MEDIA_TYPES, encode_map, encode_npz
     from app.geometry import disparity_to_depth_m
-    from app.imaging import decode_image
 
     clock = _Clock()
-    wide = clock("decode", lambda: decode_image(job.wide, "the wide image", job.max_pixels))
-    tele = clock("decode", lambda: decode_image(job.tele, "the tele image", job.max_pixels))
-    result, rig = _run_pipeline(pipeline, wide, tele, job.rig, job.mode, job.stereo, clock)
+    _, result, rig = _run_pipeline(pipeline, job, clock)
     if job.output == "confidence":
         values = result.confidence
     elif job.output == "depth":
@@ -203,7 +226,8 @@ def _disparity(pipeline: Pipeline, job: DisparityJob) -> JobResult:
         values = result.disparity
     else:
         raise InvalidInput(f"unknown output {job.output!r}; choose one of {', '.join(MAP_OUTPUTS)}")
-    meta = dict(mode=result.mode, stereo=result.stereo.value, models=tuple(result.models), rig=rig)
+    meta = dict(mode=result.mode, stereo=result.stereo.value, models=tuple(result.models), rig=rig,
+                work_hw=result.work_hw)
     if job.format == SUMMARY_FORMAT:
         summary = clock("encode", lambda: summarize(values, job.output))
         return JobResult(b"", MEDIA_TYPES["json"], f"{job.output}.json", timings_ms=clock.ms, summary=summary,
@@ -229,24 +253,24 @@ def _bokeh(pipeline: Pipeline, job: BokehJob) -> JobResult:
     if (job.tele is None) == (job.disparity is None):
         raise InvalidInput("send either a tele image or a precomputed disparity, not both and not neither")
     clock = _Clock()
-    wide = clock("decode", lambda: decode_image(job.wide, "the wide image", job.max_pixels))
     meta: dict[str, Any] = {}
     if job.disparity is not None:
+        wide = clock("decode", lambda: decode_image(job.wide, "the wide image", job.max_pixels))
         disparity = clock("decode", lambda: decode_disparity(job.disparity, "the disparity", job.max_pixels))
         if disparity.shape != wide.shape[:2]:
             raise InvalidInput(f"the disparity is {disparity.shape[1]}x{disparity.shape[0]}, the wide image "
                                f"{wide.shape[1]}x{wide.shape[0]}; they must be the same size")
     else:
-        tele = clock("decode", lambda: decode_image(job.tele, "the tele image", job.max_pixels))
-        result, rig = _run_pipeline(pipeline, wide, tele, job.rig, job.mode, job.stereo, clock)
+        wide, result, rig = _run_pipeline(pipeline, job, clock)
         disparity = result.disparity
         meta = dict(mode=result.mode, stereo=result.stereo.value, models=tuple(result.models), rig=rig)
+    meta["work_hw"] = tuple(job.work_hw) if job.work_hw is not None else wide.shape[:2]
     kwargs: dict[str, Any] = {}
     if job.strength is not None:
         kwargs["strength"] = job.strength
     if job.max_radius is not None:
         kwargs["max_radius"] = job.max_radius
-    image = clock("render", lambda: render_bokeh(wide, disparity, job.focus_xy, **kwargs))
+    image = clock("render", lambda: render_bokeh(wide, disparity, job.focus_xy, work_hw=job.work_hw, **kwargs))
     if job.format == "png":
         body = clock("encode", lambda: encode_png_rgb(image))
         return JobResult(body, "image/png", "bokeh.png", timings_ms=clock.ms, **meta)

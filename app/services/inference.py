@@ -20,6 +20,7 @@ from app.errors import InvalidInput, ModelUnavailable
 from app.formats import BUNDLE_FORMAT, MAP_FORMATS
 from app.geometry import TeleWideRig
 from app.geometry.rig_estimation import RIG_MODES
+from app.geometry.working_size import MIN_WORK_PIXELS, rig_on_work_grid, work_hw_for_budget
 from app.imaging import ImageInfo, probe_disparity, probe_image
 from app.inference.jobs import MAP_OUTPUTS, SUMMARY_FORMAT, BokehJob, DisparityJob, JobResult, Rig
 from app.inference.modes import FUSION_MODES, StereoSource
@@ -48,6 +49,7 @@ class DisparityRequest:
     confidence: bool = False
     focal_px: float | None = None
     baseline_m: float | None = None
+    work_pixels: int | None = None
     request_id: str = ""
 
 
@@ -67,6 +69,7 @@ class BokehRequest:
     rig: str | None = None
     tele_x0: float | None = None
     format: str = "jpeg"
+    work_pixels: int | None = None
     request_id: str = ""
 
 
@@ -235,13 +238,29 @@ class InferenceService:
     def _probe(self, data: bytes, what: str) -> ImageInfo:
         return probe_image(data, what, self.settings.max_pixels)
 
+    def _work_hw(self, wide: ImageInfo, work_pixels: int | None) -> tuple[int, int]:
+        """The working grid of a request: its ``work_pixels`` budget, else the service's
+        (``TW_WORK_PIXELS``); refused outside [MIN_WORK_PIXELS, TW_MAX_WORK_PIXELS]."""
+        budget = self.settings.work_pixels if work_pixels is None else work_pixels
+        lo, hi = MIN_WORK_PIXELS, self.settings.max_work_pixels
+        if not lo <= budget <= hi:
+            raise InvalidInput(f"work_pixels must be between {lo} and {hi} (TW_MAX_WORK_PIXELS), got {budget}: it "
+                               f"is the working budget, the most pixels the stages run on (a larger pair is "
+                               f"reduced to it and answered at its own size); leave it out for the service's "
+                               f"{self.settings.work_pixels}")
+        return work_hw_for_budget(wide.hw, budget)
+
     def _rig(self, wide: ImageInfo, tele: ImageInfo, zoom: float, tele_rect: str | None,
-             rig: str | None = None, tele_x0: float | None = None) -> Rig:
+             rig: str | None = None, tele_x0: float | None = None,
+             work_hw: tuple[int, int] | None = None) -> Rig:
         """The rig description a job gets. ``rig`` None is the nominal rig (tele_rect, else centred); 'auto'
         is estimated in the worker, around that nominal rig (docs/rig.md). What the sizes alone decide is
-        refused here: a rig that cannot fit, tele_x0 without rig=auto or beside tele_rect, or off the image."""
+        refused here: a rig that cannot fit (on the input or on the working grid ``work_hw``), tele_x0
+        without rig=auto or beside tele_rect, or off the image."""
         rect = parse_tele_rect(tele_rect)
-        TeleWideRig.for_images(wide.hw, tele.hw, zoom, rect)  # raises RigError with the reason
+        nominal = TeleWideRig.for_images(wide.hw, tele.hw, zoom, rect)  # raises RigError with the reason
+        if work_hw is not None:
+            rig_on_work_grid(nominal, work_hw)
         mode = rig or "nominal"
         if mode not in RIG_MODES:
             raise InvalidInput(f"unknown rig {rig!r}; choose one of {', '.join(RIG_MODES)}")
@@ -284,9 +303,10 @@ class InferenceService:
         mode, stereo = self.resolve(req.mode, req.stereo)
         wide = self._probe(req.wide, "the wide image")
         tele = self._probe(req.tele, "the tele image")
-        rig = self._rig(wide, tele, req.zoom, req.tele_rect, req.rig, req.tele_x0)
+        work_hw = self._work_hw(wide, req.work_pixels)
+        rig = self._rig(wide, tele, req.zoom, req.tele_rect, req.rig, req.tele_x0, work_hw)
         job = DisparityJob(req.wide, req.tele, mode, stereo, rig, output, fmt, req.focal_px, req.baseline_m,
-                           self.settings.max_pixels)
+                           self.settings.max_pixels, work_hw)
         result, queue_ms, run_ms = await self._run(job, req.request_id)
         return ServiceResult(result, queue_ms, run_ms, output=output)
 
@@ -307,8 +327,9 @@ class InferenceService:
                                f"got {req.max_radius!r}")
         wide = self._probe(req.wide, "the wide image")
         focus = check_focus_xy((req.focus_x, req.focus_y), wide.hw)
+        work_hw = self._work_hw(wide, req.work_pixels)
         common = dict(focus_xy=focus, strength=req.strength, max_radius=req.max_radius, format=req.format,
-                      max_pixels=self.settings.max_pixels)
+                      max_pixels=self.settings.max_pixels, work_hw=work_hw)
         if req.disparity is not None:
             hw = probe_disparity(req.disparity, "the disparity", self.settings.max_pixels)
             if hw != wide.hw:
@@ -319,7 +340,7 @@ class InferenceService:
         else:
             mode, stereo = self.resolve(req.mode, req.stereo)
             tele = self._probe(req.tele, "the tele image")
-            rig = self._rig(wide, tele, req.zoom, req.tele_rect, req.rig, req.tele_x0)
+            rig = self._rig(wide, tele, req.zoom, req.tele_rect, req.rig, req.tele_x0, work_hw)
             job = BokehJob(req.wide, tele=req.tele, mode=mode, stereo=stereo, rig=rig, **common)
             source = "computed"
         result, queue_ms, run_ms = await self._run(job, req.request_id)

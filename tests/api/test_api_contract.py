@@ -28,14 +28,15 @@ def test_contract_content():
     post = paths["/v1/disparity"]["post"]
     assert set(post["requestBody"]["content"]) == {"multipart/form-data"}
     assert {p["name"] for p in post["parameters"]} == {"mode", "stereo", "zoom", "tele_rect", "rig", "tele_x0",
-                                                      "format", "output", "confidence", "focal_px", "baseline_m"}
+                                                      "format", "output", "confidence", "focal_px", "baseline_m",
+                                                      "work_pixels"}
     ok = post["responses"]["200"]
     assert {"X-Request-ID", "X-Fusion-Mode", "X-Stereo-Source", "X-Models", "Server-Timing",
-            "Content-Disposition", "X-Tele-Rig"} <= set(ok["headers"])
+            "Content-Disposition", "X-Tele-Rig", "X-Work-Size"} <= set(ok["headers"])
     for status in ("409", "413", "415", "422", "503", "504"):
         assert "application/problem+json" in post["responses"][status]["content"]
     bokeh = {p["name"]: p for p in paths["/v1/bokeh"]["post"]["parameters"]}
-    assert bokeh["focus_x"]["required"] and bokeh["focus_y"]["required"]
+    assert bokeh["focus_x"]["required"] and bokeh["focus_y"]["required"] and "work_pixels" in bokeh
     assert "Problem" in doc["components"]["schemas"] and "MapSummary" in doc["components"]["schemas"]
 
 

@@ -10,7 +10,8 @@ from fastapi.responses import Response
 from app.api.deps import RequestIdDep, ServiceDep
 from app.api.problems import problem_responses
 from app.api.responses import RESULT_HEADERS, binary_response
-from app.api.routes.disparity import ModeQuery, RigQuery, StereoQuery, TeleRectQuery, TeleX0Query, ZoomQuery
+from app.api.routes.disparity import (ModeQuery, RigQuery, StereoQuery, TeleRectQuery, TeleX0Query, WorkPixelsQuery,
+                                     ZoomQuery)
 from app.api.schemas import ImageFormat
 from app.api.security import ClientKey, GuardedRoute
 from app.render import DEFAULT_MAX_RADIUS, DEFAULT_STRENGTH, MAX_RADIUS_LIMIT
@@ -53,6 +54,7 @@ async def post_bokeh(
     rig: RigQuery = None,
     tele_x0: TeleX0Query = None,
     format: Annotated[ImageFormat, Query(description="jpeg or png.")] = ImageFormat.jpeg,
+    work_pixels: WorkPixelsQuery = None,
 ) -> Response:
     result = await service.bokeh(BokehRequest(
         wide=await wide.read(), focus_x=focus_x, focus_y=focus_y,
@@ -60,6 +62,6 @@ async def post_bokeh(
         disparity=await disparity.read() if disparity is not None else None,
         strength=strength, max_radius=max_radius, mode=mode.value if mode else None,
         stereo=stereo.value if stereo else None, zoom=zoom, tele_rect=tele_rect,
-        rig=rig.value if rig else None, tele_x0=tele_x0, format=format.value,
+        rig=rig.value if rig else None, tele_x0=tele_x0, format=format.value, work_pixels=work_pixels,
         request_id=request_id))
     return binary_response(result)

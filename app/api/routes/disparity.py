@@ -10,6 +10,7 @@ from fastapi.responses import Response
 from app.api.deps import RequestIdDep, ServiceDep
 from app.api.problems import problem_responses
 from app.api.responses import RESULT_HEADERS, binary_response, summary_response
+from app.geometry.working_size import MIN_WORK_PIXELS
 from app.api.schemas import FusionModeName, MapFormat, MapOutput, RigMode, StereoName
 from app.api.security import ClientKey, GuardedRoute
 from app.services.inference import DisparityRequest
@@ -32,6 +33,12 @@ RigQuery = Annotated[RigMode | None, Query(
                 "estimate its scale, roll and vertical offset from the two images (around that nominal rig) and "
                 "rectify the tele before stereo; the X-Tele-Rig header says what was found. An estimate that "
                 "cannot be trusted answers 422 saying why (pass tele_rect then). docs/rig.md.")]
+WorkPixelsQuery = Annotated[int | None, Query(
+    description="The working budget for this request, in pixels: a pair whose wide image has more is matched, "
+                "completed and fused on the largest grid with its aspect within it, and answered at its own size "
+                f"(X-Work-Size says which grid). Default: the service's (TW_WORK_PIXELS); between {MIN_WORK_PIXELS} "
+                "and TW_MAX_WORK_PIXELS, else 422. Larger is slower and, past the pair's own detail, not better "
+                "(docs/working-resolution.md).")]
 TeleX0Query = Annotated[float | None, Query(
     description="rig=auto only: the left edge of the tele FOV at infinity in wide pixels (a per-device "
                 "calibration). The horizontal offset cannot be seen in one pair; without it the nominal "
@@ -74,12 +81,14 @@ async def post_disparity(
     confidence: Annotated[bool, Query(description="Return the confidence map ([0, 1]) instead.")] = False,
     focal_px: Annotated[float | None, Query(description="Wide camera focal length, wide pixels.")] = None,
     baseline_m: Annotated[float | None, Query(description="Wide-tele baseline, metres.")] = None,
+    work_pixels: WorkPixelsQuery = None,
 ) -> Response:
     result = await service.disparity(DisparityRequest(
         wide=await wide.read(), tele=await tele.read(), mode=mode.value if mode else None,
         stereo=stereo.value if stereo else None, zoom=zoom, tele_rect=tele_rect,
         rig=rig.value if rig else None, tele_x0=tele_x0, format=format.value if format else None,
-        output=output.value, confidence=confidence, focal_px=focal_px, baseline_m=baseline_m, request_id=request_id))
+        output=output.value, confidence=confidence, focal_px=focal_px, baseline_m=baseline_m,
+        work_pixels=work_pixels, request_id=request_id))
     if result.result.summary is not None:
         return summary_response(result)
     return binary_response(result)

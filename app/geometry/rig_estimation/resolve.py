@@ -76,9 +76,11 @@ class ResolvedRig:
 
 def resolve_rig(wide: np.ndarray, tele: np.ndarray, zoom: float = 2.0,
                 tele_rect: tuple[int, int, int, int] | None = None, mode: str = "nominal",
-                tele_x0_px: float | None = None, config: RigEstimationConfig = RigEstimationConfig()) -> ResolvedRig:
+                tele_x0_px: float | None = None, config: RigEstimationConfig = RigEstimationConfig(),
+                tele_hw: tuple[int, int] | None = None) -> ResolvedRig:
     """A request's rig from its images and options; the one place the service, the CLI and the
-    benchmarks turn (zoom, tele_rect, rig, tele_x0) into a rig.
+    benchmarks turn (zoom, tele_rect, rig, tele_x0) into a rig. ``tele_hw``: the tele's own size when
+    ``tele`` is a reduced decode of it (mode 'nominal' only, whose rig the sizes alone decide).
 
     ``mode`` 'nominal' is the rig as described (tele_rect, else the centred W/zoom rectangle); 'auto'
     estimates it (:func:`auto_rig`) around that nominal rig, whose horizontal centre it keeps unless
@@ -91,7 +93,7 @@ def resolve_rig(wide: np.ndarray, tele: np.ndarray, zoom: float = 2.0,
     if tele_x0_px is not None and mode != "auto":
         raise RigError("tele_x0 sets the horizontal offset of an estimated rig: it needs rig=auto (with the "
                        "nominal rig, pass the whole rectangle as tele_rect)")
-    prior = TeleWideRig.for_images(wide.shape[:2], tele.shape[:2], zoom, tele_rect)
+    prior = TeleWideRig.for_images(wide.shape[:2], tele_hw or tele.shape[:2], zoom, tele_rect)
     source = "rect" if tele_rect is not None else "centred"
     if mode == "nominal":
         return ResolvedRig(prior, tele, source)
