@@ -29,6 +29,7 @@ from app.fusion.completion import (
     complete_surround,
     completion_from_record,
     fill_centre_holes,
+    street_parts,
     street_scene,
     street_strip,
 )
@@ -254,10 +255,20 @@ class _Run:
         if self.learned:
             return self.centre
         d, c = self.centre.disparity, self.centre.confidence
+        parts = self.street_parts
         disp, conf = self._timed("completion", lambda: fill_centre_holes(
             d, c, self.rig, self.p.surround.decay_px, background=self.p.surround.centre_holes == "background",
-            strip=street_strip(d, c, self.rig, self.p.surround.planes)))
+            strip=street_strip(d, c, self.rig, self.p.surround.planes, parts)))
         return MapEstimate(disp, conf)
+
+    @cached_property
+    def street_parts(self) -> tuple[np.ndarray | None, np.ndarray | None]:
+        """The centre's ground plane and street sides for the pipeline's completion settings
+        (:func:`street_parts`), computed once for the street test, the decision modes' hidden strip and the
+        completion."""
+        centre = self.centre  # outside the timer: it runs the stereo, which has its own
+        return self._timed("completion", lambda: street_parts(centre.disparity, centre.confidence, self.rig,
+                                                              self.p.surround.planes))
 
     @cached_property
     def side(self) -> MapEstimate:
@@ -266,9 +277,21 @@ class _Run:
     @cached_property
     def completion(self) -> MapEstimate:
         """The classical completion of the centre over the whole wide FOV."""
+        return self._complete(self.p.surround)
+
+    def _complete(self, config: CompletionConfig) -> MapEstimate:
+        """:func:`complete_surround` of the centre with ``config``, reusing what this request computed for the
+        pipeline's own settings where ``config`` asks for the same: the street parts (its plane settings) and
+        the FOV's holes as the decision modes closed them (its hole settings, once those ran)."""
+        own = self.p.surround
         centre = self.centre  # each stage's timer holds its own work only
+        street = self.street_parts if config.planes == own.planes else None
+        decided = None if self.learned else self.__dict__.get("decision_centre")
+        same_holes = (config.decay_px, config.centre_holes, config.planes) == (own.decay_px, own.centre_holes,
+                                                                                 own.planes)
+        closed = (decided.disparity, decided.confidence) if decided is not None and same_holes else None
         disp, conf = self._timed("completion", lambda: complete_surround(
-            self.req.wide, centre.disparity, centre.confidence, self.rig, self.p.surround))
+            self.req.wide, centre.disparity, centre.confidence, self.rig, config, street=street, closed=closed))
         return MapEstimate(disp, conf)
 
     def completion_for(self, pred) -> MapEstimate:
@@ -283,10 +306,7 @@ class _Run:
             return self.completion
         key = repr(config)
         if key not in self._other_completions:
-            centre = self.centre
-            disp, conf = self._timed("completion", lambda: complete_surround(
-                self.req.wide, centre.disparity, centre.confidence, self.rig, config))
-            self._other_completions[key] = MapEstimate(disp, conf)
+            self._other_completions[key] = self._complete(config)
         return self._other_completions[key]
 
     @cached_property
@@ -314,7 +334,10 @@ class _Run:
 
     @cached_property
     def street(self) -> bool:
-        """Whether the stereo estimate shows a street scene (:func:`street_scene`)."""
+        """Whether the stereo estimate shows a street scene (:func:`street_scene`; with street sides on, the
+        scene whose :attr:`street_parts` hold them)."""
+        if self.p.surround.planes.street.enabled:
+            return self.street_parts[1] is not None
         centre = self.centre  # outside the timer: it runs the stereo, which has its own
         return self._timed("completion", lambda: street_scene(centre.disparity, centre.confidence, self.rig,
                                                               self.p.surround.planes))

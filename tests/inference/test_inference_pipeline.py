@@ -178,7 +178,7 @@ def test_a_prior_channel_gets_the_completion_settings_it_was_trained_with(tiny_s
 
     seen = []
     original = pl.complete_surround
-    monkeypatch.setattr(pl, "complete_surround", lambda *a: seen.append(a[-1]) or original(*a))
+    monkeypatch.setattr(pl, "complete_surround", lambda *a, **kw: seen.append(a[4]) or original(*a, **kw))
     pipe = Pipeline(ModelRegistry.load(store))
     pipe.run(request_of("rgbd", "classical"))
     assert seen == [trained_with]

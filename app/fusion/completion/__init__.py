@@ -57,9 +57,10 @@ from app.fusion.completion.holes import fill_centre_holes
 from app.fusion.completion.plane_fit import fit_plane_robust
 from app.fusion.completion.rows import row_fill
 from app.fusion.completion.segments import SegmentConfig, segment_planes
-from app.fusion.completion.street import is_street, street_scene, street_sides
+from app.fusion.completion.street import is_street, street_parts, street_scene, street_sides
 
 __all__ = ["CENTRE_HOLES", "METHODS", "STREET_ADDED", "CompletionConfig", "FgsFillConfig", "GeodesicConfig",
            "PlaneConfig", "SegmentConfig", "StreetConfig", "background_planes", "complete_surround", "completion_from_record",
            "fgs_fill", "fill_centre_holes", "fit_plane_robust", "geodesic_fill", "geodesic_nearest",
-           "ground_plane", "is_street", "row_fill", "segment_planes", "street_scene", "street_sides", "street_strip"]
+           "ground_plane", "is_street", "row_fill", "segment_planes", "street_parts", "street_scene", "street_sides",
+           "street_strip"]

@@ -19,7 +19,9 @@ from app.geometry import TeleWideRig
 
 
 def complete_surround(wide: np.ndarray, centre: np.ndarray, confidence: np.ndarray | None, rig: TeleWideRig,
-                      config: CompletionConfig = CompletionConfig()) -> tuple[np.ndarray, np.ndarray]:
+                      config: CompletionConfig = CompletionConfig(),
+                      street: tuple[np.ndarray | None, np.ndarray | None] | None = None,
+                      closed: tuple[np.ndarray, np.ndarray] | None = None) -> tuple[np.ndarray, np.ndarray]:
     """A dense full-FOV disparity map from a centre estimate, with the method of ``config``.
 
     Valid centre pixels keep their value and confidence; every other pixel (the surround and the centre's
@@ -30,13 +32,17 @@ def complete_surround(wide: np.ndarray, centre: np.ndarray, confidence: np.ndarr
         wide: (H, W, 3) uint8 RGB wide image, (H, W) = rig.wide_hw.
         centre: (H, W) float disparity, wide px, NaN = no estimate (e.g. :func:`classical_stereo`'s output).
         confidence: (H, W) in [0, 1] or None (1 wherever ``centre`` is finite).
+        street, closed: what this function computes first, when the caller has it already for this centre
+            and ``config`` (the pipeline's decision modes need both too): the centre's
+            :func:`~app.fusion.completion.street.street_parts` for ``config.planes``, and its
+            :func:`fill_centre_holes` with ``config``'s hole settings and street strip.
     Returns:
         (disparity float32 (H, W), finite everywhere when the centre has enough valid pixels -- all NaN when
          it has none; confidence float32 (H, W) in [0, 1]).
     """
     _check_wide(wide, rig)
     d, c = _check_centre(centre, confidence, rig)
-    street = _street(d, c, rig, config.planes)
+    street = _street(d, c, rig, config.planes) if street is None else street
     out, conf = _complete_with_method(wide, d, c, rig, config, street)
     if config.segments.enabled and street[1] is None:
         # a street's sides are surfaces along the road that the image's regions cut across: on KITTI the
@@ -45,7 +51,7 @@ def complete_surround(wide: np.ndarray, centre: np.ndarray, confidence: np.ndarr
         out = np.where(np.isfinite(planes), planes, out)
     if config.centre_holes != "method":
         # after the method, which fits its planes and seeds its fill on measured values only
-        closed, closed_conf = fill_centre_holes(
+        closed, closed_conf = closed or fill_centre_holes(
             d, c, rig, config.decay_px, background=config.centre_holes == "background",
             strip=_hidden_strip(street[1], rig, config.planes.street))
         use = ~np.isfinite(d) & np.isfinite(closed)

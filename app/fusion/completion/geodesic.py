@@ -59,18 +59,35 @@ def geodesic_nearest(wide: np.ndarray, centre: np.ndarray, confidence: np.ndarra
     if config.blur_px > 0:
         guide = cv2.GaussianBlur(guide, (0, 0), config.blur_px)
     guide = cv2.resize(guide, (sw, sh), interpolation=cv2.INTER_AREA)
-    graph = _geodesic_graph(guide, ~seeds, config.sigma_color * config.scale)
     # the cost of a step is in working pixels; the cut-off is given in wide pixels
-    dist, _, source = dijkstra(graph, directed=True, indices=np.flatnonzero(seeds), min_only=True,
-                               return_predecessors=True, limit=config.cutoff_px * config.scale)
+    limit = config.cutoff_px * config.scale
+    box = _reach_box(seeds, limit)
+    bh, bw = box[0].stop - box[0].start, box[1].stop - box[1].start
+    graph = _geodesic_graph(guide[box], ~seeds[box], config.sigma_color * config.scale)
+    dist, _, source = dijkstra(graph, directed=True, indices=np.flatnonzero(seeds[box]), min_only=True,
+                               return_predecessors=True, limit=limit)
     reached = source >= 0
-    val = np.full(sh * sw, np.nan, np.float32)
-    conf = np.zeros(sh * sw, np.float32)
-    val[reached] = d_s.ravel()[source[reached]]
-    conf[reached] = c_s.ravel()[source[reached]]
-    dist = np.where(reached, dist / config.scale, np.inf).astype(np.float32)
-    up = [cv2.resize(a.reshape(sh, sw), (w, h), interpolation=cv2.INTER_NEAREST) for a in (val, conf, dist)]
+    source = np.where(reached, source, 0)
+    val = np.full((sh, sw), np.nan, np.float32)
+    conf = np.zeros((sh, sw), np.float32)
+    far = np.full((sh, sw), np.inf, np.float32)
+    val[box] = np.where(reached, d_s[box].ravel()[source], np.nan).reshape(bh, bw)
+    conf[box] = np.where(reached, c_s[box].ravel()[source], 0).reshape(bh, bw)
+    far[box] = np.where(reached, dist / config.scale, np.inf).reshape(bh, bw)
+    up = [cv2.resize(a, (w, h), interpolation=cv2.INTER_NEAREST) for a in (val, conf, far)]
     return up[0], up[1], up[2]
+
+
+def _reach_box(seeds: np.ndarray, limit: float) -> tuple[slice, slice]:
+    """The seeds' bounding box grown by the cut-off (the whole grid without seeds): no path within the
+    cut-off leaves it, since a step costs at least its length. Searching it alone gives every result the
+    whole grid gives, in the same order (its row-major node numbering keeps the grid's)."""
+    rows, cols = np.flatnonzero(seeds.any(axis=1)), np.flatnonzero(seeds.any(axis=0))
+    if rows.size == 0:
+        return slice(0, seeds.shape[0]), slice(0, seeds.shape[1])
+    m = int(np.ceil(limit)) + 1
+    return (slice(max(0, rows[0] - m), min(seeds.shape[0], rows[-1] + 1 + m)),
+            slice(max(0, cols[0] - m), min(seeds.shape[1], cols[-1] + 1 + m)))
 
 
 def geodesic_fill(wide: np.ndarray, centre: np.ndarray, rig: TeleWideRig,

@@ -19,11 +19,15 @@ def _hidden_strip(sides: np.ndarray | None, rig: TeleWideRig, config: StreetConf
 
 
 def street_strip(centre: np.ndarray, confidence: np.ndarray | None, rig: TeleWideRig,
-                 config: PlaneConfig = PlaneConfig()) -> np.ndarray | None:
+                 config: PlaneConfig = PlaneConfig(),
+                 parts: tuple[np.ndarray | None, np.ndarray | None] | None = None) -> np.ndarray | None:
     """The street sides' values (:func:`street_sides`) over each tele FOV row's pixels left of its first
     match, the strip the tele image does not see (``StreetConfig.hidden_strip``); NaN elsewhere. None when
-    street sides or the strip are off or the scene is no street."""
+    street sides or the strip are off or the scene is no street. ``parts``: this centre's
+    :func:`~app.fusion.completion.street.street_parts` for ``config``, when the caller has them."""
     if not (config.street.enabled and config.street.hidden_strip):
         return None
-    d, c = _check_centre(centre, confidence, rig)
-    return _hidden_strip(_street(d, c, rig, config)[1], rig, config.street)
+    if parts is None:
+        d, c = _check_centre(centre, confidence, rig)
+        parts = _street(d, c, rig, config)
+    return _hidden_strip(parts[1], rig, config.street)

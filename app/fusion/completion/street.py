@@ -25,6 +25,15 @@ def _street(d: np.ndarray, c: np.ndarray, rig: TeleWideRig,
     return ground, street_sides(d, np.isfinite(d) & (c > 0), ground, rig, config.street)
 
 
+def street_parts(centre: np.ndarray, confidence: np.ndarray | None, rig: TeleWideRig,
+                 config: PlaneConfig = PlaneConfig()) -> tuple[np.ndarray | None, np.ndarray | None]:
+    """:func:`_street` of a centre estimate: (the ground plane or None, the street sides or None), which the
+    completion, its hidden strip and the street test all read; a caller that needs several of them (the
+    pipeline) computes them once and passes them on."""
+    d, c = _check_centre(centre, confidence, rig)
+    return _street(d, c, rig, config)
+
+
 def street_scene(centre: np.ndarray, confidence: np.ndarray | None, rig: TeleWideRig,
                  config: PlaneConfig = PlaneConfig()) -> bool:
     """Whether a centre estimate shows a street: the tele FOV's bottom rows hold a ground plane
