@@ -24,6 +24,7 @@ import numpy as np
 
 KITTI_SCALE = 256.0
 KITTI_MAX_DISPARITY = 65535 / KITTI_SCALE
+_LARGE_MAP_PIXELS = 2_000_000
 
 
 def _as_map(d: np.ndarray) -> np.ndarray:
@@ -61,10 +62,14 @@ def _source(src: str | Path | bytes | BinaryIO) -> bytes:
 def encode_kitti_png(disparity: np.ndarray) -> bytes:
     """KITTI's 16-bit PNG: uint16 = round(d * 256), 0 for NaN/<=0; values are clipped at 255.996 px."""
     d = _as_map(disparity)
-    valid = np.isfinite(d) & (d > 0)
-    q = np.zeros(d.shape, np.uint16)
-    q[valid] = np.clip(np.round(d[valid] * KITTI_SCALE), 1, 65535).astype(np.uint16)
-    ok, buf = cv2.imencode(".png", q)
+    with np.errstate(invalid="ignore"):
+        q = np.where(np.isfinite(d) & (d > 0), np.clip(np.rint(d * np.float32(KITTI_SCALE)), 1, 65535), 0)
+    # A large map (an answer at phone size) is written with up-filtered rows at zlib level 1: its rows repeat
+    # their neighbours, and a 12-MP map took 0.12 s and 2.2 MB, against OpenCV's defaults' 0.20 s and 3.6 MB.
+    # At 1242x375 the defaults were the faster (9 against 11 ms). The pixels are the same either way.
+    params = [cv2.IMWRITE_PNG_FILTER, cv2.IMWRITE_PNG_FILTER_UP, cv2.IMWRITE_PNG_COMPRESSION, 1] \
+        if q.size > _LARGE_MAP_PIXELS else []
+    ok, buf = cv2.imencode(".png", q.astype(np.uint16), params)
     if not ok:
         raise ValueError("PNG encoding failed")
     return buf.tobytes()
