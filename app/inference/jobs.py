@@ -109,7 +109,11 @@ def setup(store: str | Path, warmup: bool = True, backend: str = "torch",
     """Once per worker: load and verify the model store (sha256 of every weights file), build the
     pipeline and, with ``warmup``, run each stage once and check the answer (:meth:`Pipeline.warmup`).
     ``backend`` "onnxruntime" runs the networks' ONNX graphs (exported into ``onnx_cache`` once per weights
-    sha256 when the store ships none). Logs where the seconds went."""
+    sha256 when the store ships none). The worker's allocator keeps the memory a request frees
+    (:func:`app.inference.allocator.keep_freed_memory`). Logs where the seconds went."""
+    from app.inference.allocator import keep_freed_memory
+
+    keep_freed_memory()
     t0 = time.perf_counter()
     from app.inference.pipeline import Pipeline
     from app.inference.registry import ModelRegistry
