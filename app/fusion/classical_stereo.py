@@ -112,14 +112,15 @@ def normalise_pair(left_rgb: np.ndarray, right_rgb: np.ndarray, method: str) -> 
     'meanstd' maps each to mean 128 and std 40; 'hist' maps the left view's grey histogram onto the
     right's (the tele's). Both remove the exposure/white-balance offset that would bias SAD-like costs.
     """
-    gl = cv2.cvtColor(left_rgb, cv2.COLOR_RGB2GRAY).astype(np.float32)
-    gr = cv2.cvtColor(right_rgb, cv2.COLOR_RGB2GRAY).astype(np.float32)
+    gl = cv2.cvtColor(left_rgb, cv2.COLOR_RGB2GRAY)
+    gr = cv2.cvtColor(right_rgb, cv2.COLOR_RGB2GRAY)
     if method == "hist":
+        # on the uint8 grey levels: a stable sort of 8-bit keys is a radix sort (4x faster than on floats)
         order = np.argsort(gl.ravel(), kind="stable")
-        quantiles = np.sort(gr.ravel())[np.linspace(0, gr.size - 1, gl.size).astype(np.int64)]
-        matched = np.empty(gl.size, np.float32)
-        matched[order] = quantiles
-        return np.clip(matched.reshape(gl.shape), 0, 255).astype(np.uint8), gr.astype(np.uint8)
+        matched = np.empty(gl.size, np.uint8)
+        matched[order] = np.sort(gr.ravel())[np.linspace(0, gr.size - 1, gl.size).astype(np.int64)]
+        return matched.reshape(gl.shape), gr
+    gl, gr = gl.astype(np.float32), gr.astype(np.float32)
 
     def meanstd(g: np.ndarray) -> np.ndarray:
         z = (g - g.mean()) / max(float(g.std()), 1e-3)
