@@ -17,7 +17,7 @@ from pydantic import Field, PrivateAttr, SecretStr, field_validator, model_valid
 from pydantic_settings import BaseSettings, NoDecode, SettingsConfigDict
 
 from app.credentials import check_secret, read_keys_file
-from app.geometry.working_size import MIN_WORK_PIXELS
+from app.geometry.working_size import DEFAULT_WORK_PIXELS, MIN_WORK_PIXELS
 from app.inference.cpu_budget import available_cpus, threads_per_worker
 from app.inference.modes import DEFAULT_MODE, FUSION_MODES
 from app.inference.onnx_files import default_cache
@@ -53,9 +53,7 @@ class Settings(BaseSettings):
     max_pixels: int = Field(4096 * 4096, ge=64 * 64,
                             description="Limit on the pixels an image declares in its header, checked "
                                         "before it is decoded.")
-    # docs/working-resolution.md: at 0.5 MP a KITTI frame (1242x375) still runs at its own size, and a
-    # 12-MP pair is answered in about 12 times SGBM's time on it.
-    work_pixels: int = Field(500_000, ge=MIN_WORK_PIXELS,
+    work_pixels: int = Field(DEFAULT_WORK_PIXELS, ge=MIN_WORK_PIXELS,
                              description="Working budget: a wide image with more pixels is matched, completed and "
                                          "fused on a grid of at most this many pixels with its aspect, and the "
                                          "disparity comes back to the input size (edge-aware); a request may ask "

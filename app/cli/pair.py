@@ -6,6 +6,7 @@ import argparse
 from pathlib import Path
 
 from app.cli.options import DEFAULT_STORE, _add_backend_args, _pair, _rect
+from app.geometry.working_size import DEFAULT_WORK_PIXELS
 
 
 def _read_image(path: str):
@@ -24,6 +25,17 @@ def _pipeline(store: Path, backend: str = "torch", onnx_cache: Path | None = Non
     return Pipeline(ModelRegistry.load(store, backend=backend, onnx_cache=onnx_cache))
 
 
+def _work_hw(wide, args) -> tuple[int, int] | None:
+    """The working grid of ``--work-pixels`` for this wide image; None (its own size) for 0."""
+    from app.geometry.working_size import MIN_WORK_PIXELS, work_hw_for_budget
+
+    if args.work_pixels == 0:
+        return None
+    if args.work_pixels < MIN_WORK_PIXELS:
+        raise SystemExit(f"error: --work-pixels must be 0 (the input's own size) or at least {MIN_WORK_PIXELS}")
+    return work_hw_for_budget(wide.shape[:2], args.work_pixels)
+
+
 def _run_pipeline(args):
     import json
 
@@ -32,6 +44,7 @@ def _run_pipeline(args):
     from app.inference.pipeline import PipelineRequest
 
     wide, tele = _read_image(args.wide), _read_image(args.tele)
+    work_hw = _work_hw(wide, args)
     try:
         resolved = resolve_rig(wide, tele, args.zoom, args.tele_rect, args.rig, args.tele_x0)
         rig = resolved.rig
@@ -40,7 +53,7 @@ def _run_pipeline(args):
         pipeline = _pipeline(args.store, args.backend, args.onnx_cache)
         args.mode = args.mode or pipeline.default_mode()
         stereo = pipeline.default_stereo(args.mode) if args.stereo == "auto" else args.stereo
-        result = pipeline.run(PipelineRequest(wide, resolved.tele, rig, args.mode, stereo))
+        result = pipeline.run(PipelineRequest(wide, resolved.tele, rig, args.mode, stereo, work_hw))
     except TeleWideError as exc:
         raise SystemExit(f"error: {exc}") from None
     except ValueError as exc:  # RigError and friends
@@ -72,9 +85,11 @@ def cmd_predict(args) -> int:
     if args.confidence:
         Path(args.confidence).write_bytes(formats.encode_map(result.confidence, formats.format_from_path(
             args.confidence) if not args.confidence.endswith(".png") else "color"))
+    from app.geometry.working_size import format_hw
+
     timing = ", ".join(f"{k} {v:.0f} ms" for k, v in result.timings_ms.items())
     print(f"{args.out}: mode {result.mode}, stereo {result.stereo.value}, models "
-          f"{', '.join(result.models) or 'none'}; {timing}")
+          f"{', '.join(result.models) or 'none'}, working grid {format_hw(result.work_hw)}; {timing}")
     return 0
 
 
@@ -96,7 +111,8 @@ def cmd_bokeh(args) -> int:
         _, _, result = _run_pipeline(args)
         disparity = result.disparity
     try:
-        image = render_bokeh(wide, disparity, args.focus, strength=args.strength, max_radius=args.max_radius)
+        image = render_bokeh(wide, disparity, args.focus, strength=args.strength, max_radius=args.max_radius,
+                             work_hw=_work_hw(wide, args))
     except TeleWideError as exc:
         raise SystemExit(f"error: {exc}") from None
     out = Path(args.out)
@@ -121,6 +137,9 @@ def _add_pair_args(p: argparse.ArgumentParser) -> None:
     p.add_argument("--tele-x0", type=float, default=None,
                    help="with --rig auto: the tele FOV's left edge at infinity, wide px (a calibration)")
     p.add_argument("--store", type=Path, default=DEFAULT_STORE, help="model store folder")
+    p.add_argument("--work-pixels", type=int, default=DEFAULT_WORK_PIXELS,
+                   help="working budget: a larger pair runs on a grid of at most this many pixels and comes back at "
+                        f"its own size, as the service does (TW_WORK_PIXELS); 0: its own size. Default {DEFAULT_WORK_PIXELS}")
     _add_backend_args(p)
 
 

@@ -14,6 +14,9 @@ import math
 
 from app.geometry.rig import RigError, TeleWideRig
 
+# The service's working budget (TW_WORK_PIXELS) and the command line's: the smallest round budget that keeps
+# a KITTI frame (1242 x 376) at its own size; docs/working-resolution.md has what 1 and 2 MP measured.
+DEFAULT_WORK_PIXELS = 500_000
 # A working grid smaller than this (256 x 256) leaves SGBM's 7-px windows and the networks' strides with
 # too few pixels to say anything; a request may not ask for less.
 MIN_WORK_PIXELS = 256 * 256

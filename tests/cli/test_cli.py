@@ -110,3 +110,17 @@ def test_every_command_is_there_in_its_order():
     assert list(sub.choices) == ["predict", "bokeh", "serve", "synth", "train", "promote", "prepare", "evaluate",
                                  "real-check", "openapi", "synth-preview", "synth-bench", "tune", "demo-examples",
                                  "export", "bench-nets"]
+
+
+def test_a_large_pair_runs_on_the_working_grid_and_comes_back_at_its_size(tmp_path, empty_store, large_pair, capsys):
+    w, t = tmp_path / "w.png", tmp_path / "t.png"
+    w.write_bytes(large_pair.png("wide"))
+    t.write_bytes(large_pair.png("tele"))
+    out = tmp_path / "d.npy"
+    assert main(["predict", "--wide", str(w), "--tele", str(t), "--out", str(out), "--store", str(empty_store),
+                 "--work-pixels", "65536"]) == 0
+    assert "working grid 404x161" in capsys.readouterr().out
+    d = np.load(out)
+    assert d.shape == large_pair.wide.shape[:2] and abs(np.nanmedian(d) - large_pair.disparity_px) < 1.0
+    with pytest.raises(SystemExit, match="work-pixels"):
+        main(["predict", "--wide", str(w), "--tele", str(t), "--out", str(out), "--work-pixels", "100"])
