@@ -30,7 +30,9 @@ pytest.importorskip("ray.serve", reason="Ray Serve is the optional extra: pip in
 pytestmark = pytest.mark.ray
 
 REPO = Path(__file__).resolve().parents[2]
-URL = "/v1/disparity?mode=prop&stereo=classical&format=json"
+# work_pixels above the slow pair's own 1.9 MP: it runs at its size, so the job takes the seconds these tests
+# need to signal or kill meanwhile (the default 0.5-MP working grid answers it in a fraction of that)
+URL = "/v1/disparity?mode=prop&stereo=classical&format=json&work_pixels=2000000"
 PROBLEM = "application/problem+json"
 READY_TIMEOUT_S = 300
 
