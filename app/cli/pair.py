@@ -138,8 +138,9 @@ def _add_pair_args(p: argparse.ArgumentParser) -> None:
                    help="with --rig auto: the tele FOV's left edge at infinity, wide px (a calibration)")
     p.add_argument("--store", type=Path, default=DEFAULT_STORE, help="model store folder")
     p.add_argument("--work-pixels", type=int, default=DEFAULT_WORK_PIXELS,
-                   help="working budget: a larger pair runs on a grid of at most this many pixels and comes back at "
-                        f"its own size, as the service does (TW_WORK_PIXELS); 0: its own size. Default {DEFAULT_WORK_PIXELS}")
+                   help="working budget: a larger pair runs on a grid of at most this many pixels and comes back "
+                        "at its own size, as the service does (TW_WORK_PIXELS); 0: its own size. "
+                        f"Default {DEFAULT_WORK_PIXELS}")
     _add_backend_args(p)
 
 

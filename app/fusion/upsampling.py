@@ -159,7 +159,8 @@ def _jbu(dense: np.ndarray, out: np.ndarray, guide: np.ndarray, config: Upsample
     inv = np.float32(-0.5 / config.sigma_grey ** 2)
     num = np.zeros(ys.size, np.float32)
     den = np.zeros(ys.size, np.float32)
-    for di, dj, wgt in ((0, 0, (1 - wy) * (1 - wx)), (0, 1, (1 - wy) * wx), (1, 0, wy * (1 - wx)), (1, 1, wy * wx)):
+    corners = ((0, 0, (1 - wy) * (1 - wx)), (0, 1, (1 - wy) * wx), (1, 0, wy * (1 - wx)), (1, 1, wy * wx))
+    for di, dj, wgt in corners:
         diff = guide_w[i + di, j + dj] - g
         k = (wgt + np.float32(1e-3)) * np.exp(diff * diff * inv)
         num += k * dense[i + di, j + dj]

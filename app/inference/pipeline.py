@@ -19,11 +19,6 @@ import numpy as np
 
 from app.errors import InvalidInput, ModelIntegrityError
 from app.fusion.classical_stereo import SgbmConfig, classical_stereo, stereo_region
-from app.fusion.decision import Source, decision_select
-from app.fusion.scale import measured_scale
-from app.fusion.seam import SeamConfig, smooth_seam
-from app.fusion.sparse import sample_sparse
-from app.fusion.upsampling import UpsampleConfig
 from app.fusion.completion import (
     CompletionConfig,
     complete_surround,
@@ -33,6 +28,11 @@ from app.fusion.completion import (
     street_scene,
     street_strip,
 )
+from app.fusion.decision import Source, decision_select
+from app.fusion.scale import measured_scale
+from app.fusion.seam import SeamConfig, smooth_seam
+from app.fusion.sparse import sample_sparse
+from app.fusion.upsampling import UpsampleConfig
 from app.geometry import TeleWideRig
 from app.geometry.work_grid import work_scale
 from app.geometry.working_size import is_reduced

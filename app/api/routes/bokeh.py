@@ -10,8 +10,8 @@ from fastapi.responses import Response
 from app.api.deps import RequestIdDep, ServiceDep
 from app.api.problems import problem_responses
 from app.api.responses import RESULT_HEADERS, binary_response
-from app.api.routes.disparity import (ModeQuery, RigQuery, StereoQuery, TeleRectQuery, TeleX0Query, WorkPixelsQuery,
-                                     ZoomQuery)
+from app.api.routes.disparity import (ModeQuery, RigQuery, StereoQuery, TeleRectQuery, TeleX0Query,
+                                     WorkPixelsQuery, ZoomQuery)
 from app.api.schemas import ImageFormat
 from app.api.security import ClientKey, GuardedRoute
 from app.render import DEFAULT_MAX_RADIUS, DEFAULT_STRENGTH, MAX_RADIUS_LIMIT

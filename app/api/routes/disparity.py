@@ -10,9 +10,9 @@ from fastapi.responses import Response
 from app.api.deps import RequestIdDep, ServiceDep
 from app.api.problems import problem_responses
 from app.api.responses import RESULT_HEADERS, binary_response, summary_response
-from app.geometry.working_size import MIN_WORK_PIXELS
 from app.api.schemas import FusionModeName, MapFormat, MapOutput, RigMode, StereoName
 from app.api.security import ClientKey, GuardedRoute
+from app.geometry.working_size import MIN_WORK_PIXELS
 from app.services.inference import DisparityRequest
 
 router = APIRouter(tags=["disparity"], route_class=GuardedRoute, dependencies=[ClientKey])
