@@ -89,6 +89,10 @@ class ModelRegistry:
                     net, manifest = load_network(vdir, manifest)
                     if backend == "onnxruntime":
                         net, onnx = _onnx_engine(vdir, manifest, net, cache)
+                    else:  # the ONNX graphs are exported from the unfolded module, the weights in the store
+                        from app.nets.folding import fold_batch_norms
+
+                        net = fold_batch_norms(net)
                 else:
                     verify_weights(vdir, manifest)
                     if backend == "onnxruntime":

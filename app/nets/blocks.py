@@ -273,9 +273,16 @@ class SoftArgmax(nn.Module):
         """One estimate per logits tensor, at (H, W) = ``hw``; confidence of the last one.
 
         offset: (B, H, W) in pixels, added to every estimate (residual prediction); None for direct.
+
+        In eval mode only the last (finest) estimate is computed and ``intermediates`` holds it alone, as
+        the ONNX graphs' outputs do: the earlier stacks' estimates are there for the training loss, and
+        each costs a full-resolution upsampling, softmax and sum over the bins (on a 1242x375 ``full``
+        request those were 16 of the networks' 108 ms, 2 CPU cores).
         """
         if not logits:
             raise ValueError("regress needs at least one logits tensor")
+        if not self.training:
+            logits = logits[-1:]
         estimates: list[Tensor] = []
         for i, lg in enumerate(logits):
             value, prob = self(self.upsample(lg, hw))

@@ -50,6 +50,11 @@ def test_residual_head_sign_and_range():
     assert torch.allclose(out.intermediates[0], torch.full((1, 4, 4), 8.0), atol=1e-4)  # 10 - 2
     # -neg spreads the mass evenly over bins -1, 0, 1, 2: the correction is +0.5 px, not negative.
     assert torch.allclose(out.disparity, torch.full((1, 4, 4), 10.5), atol=1e-4)
+    # In eval mode only the last estimate is computed: the same answer and confidence, one intermediate.
+    head.eval()
+    final = head.regress([neg, -neg], (4, 4), offset=prior)
+    assert len(final.intermediates) == 1 and final.intermediates[0] is final.disparity
+    assert torch.equal(final.disparity, out.disparity) and torch.equal(final.confidence, out.confidence)
     # Whatever the logits, the correction stays within [-range, +range].
     value, _ = head(torch.randn(3, 5, 6, 6) * 10)
     assert float(value.min()) >= -2.0 - 1e-5 and float(value.max()) <= 2.0 + 1e-5

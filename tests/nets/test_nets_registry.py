@@ -1,5 +1,6 @@
 """Every registered network x profile: forward and backward on a small input, typed outputs, no NaN,
-one intermediate per hourglass, confidence in [0, 1], same structure in train and eval, determinism."""
+one intermediate per hourglass in training (the final one alone in eval), confidence in [0, 1],
+determinism."""
 
 from __future__ import annotations
 
@@ -76,13 +77,13 @@ def test_forward_backward(case):
     assert all(torch.isfinite(p.grad).all() for p in net.parameters())
 
 
-def test_eval_is_deterministic_and_keeps_the_structure(case):
+def test_eval_is_deterministic(case):
     net = case.eval()
     inputs = example_inputs(net, batch=1, hw=HW, seed=1)
     with torch.inference_mode():
         first, second = outputs(net(**inputs)), outputs(net(**inputs))
-    for a, b, n in zip(first, second, expected_stacks(net)):
-        check_output(a, 1, n)
+    for a, b in zip(first, second):
+        check_output(a, 1, 1)  # eval mode regresses the last stack's logits alone (SoftArgmax.regress)
         assert torch.equal(a.disparity, b.disparity) and torch.equal(a.confidence, b.confidence)
         # Direct heads regress over [0, maxdisp); residual heads move the prior (in [0, maxdisp) in the
         # examples) by at most residual_range.
