@@ -17,7 +17,10 @@ with the picture: an error of 1 native pixel is 3 px at 3x, so the upscaled scor
 small disparities (the far pixels of a street). Each row therefore also gives ``d1_same_test``: D1 of the
 upscaled answer with the floor at 3 px times the factor, i.e. the native test applied to the answer divided
 by the factor; it says whether the answer is as good as the native one, where ``d1_upscaled`` says how it
-scores on the stricter test. ``d1_edges`` is the same test on the labelled pixels within two native pixels of
+scores on the stricter test. ``d1_native_upscaled`` is the native answer itself resized to the upscaled size
+(bilinear, values times the factor) and scored on the stricter test: what the native pair's answer reaches
+there, the reference for the literal target (an answer at the upscaled size has the native pair's
+information and no more). ``d1_edges`` is the same test on the labelled pixels within two native pixels of
 a depth edge of the ground truth (a jump of more than 10 % between neighbours): where the upsampling
 methods differ.
 
@@ -130,6 +133,9 @@ def main(argv: list[str] | None = None) -> int:
         native_s = time.perf_counter() - t0
         d1_native = evaluate_map(res.disparity, native.disparity, native.rig)["d1_all"]
         up = upscaled_sample(args.root, scene, factor)
+        H, W = up.rig.wide_hw
+        native_up = cv2.resize(res.disparity, (W, H), interpolation=cv2.INTER_LINEAR) * np.float32(factor)
+        d1_native_up = evaluate_map(native_up, up.disparity, up.rig)["d1_all"]
         near_edges = labelled_mask(up.disparity) & edge_band(up.disparity, factor)
         del native
         for budget in budgets:
@@ -147,12 +153,15 @@ def main(argv: list[str] | None = None) -> int:
                        "work_pixels": budget, "work_size": format_hw(work_hw), "upsample": method,
                        "mode": res.mode, "mode_upscaled": full.mode, "d1_native": round(d1_native, 2),
                        "d1_upscaled": round(d1, 2), "delta": round(d1 - d1_native, 2),
+                       "d1_native_upscaled": round(d1_native_up, 2),
+                       "delta_native_upscaled": round(d1 - d1_native_up, 2),
                        "d1_same_test": round(d1_same, 2), "delta_same_test": round(d1_same - d1_native, 2),
                        "d1_edges": round(d1_edges, 2),
                        "native_s": round(native_s, 3), "run_s": round(work_s, 3), "upsample_s": round(up_s, 3)}
                 rows.append(row)
                 print(f"{name:32s} {factor}x {row['size']:>10s} work {row['work_size']:>9s} {method:16s} "
-                      f"{d1_native:6.2f} -> {d1:6.2f} ({d1 - d1_native:+.2f}; same test {d1_same:6.2f}, "
+                      f"{d1_native:6.2f} -> {d1:6.2f} ({d1 - d1_native:+.2f}; native answer upscaled "
+                      f"{d1_native_up:6.2f}, {d1 - d1_native_up:+.2f}; same test {d1_same:6.2f}, "
                       f"{d1_same - d1_native:+.2f}; near edges {d1_edges:6.2f})  modes {res.mode}/{full.mode}  "
                       f"run {work_s:.2f} s, of it upsample {up_s:.2f} s", flush=True)
     print("\nmean D1-all change, and the worst pair, per budget and method (points):")
@@ -164,8 +173,11 @@ def main(argv: list[str] | None = None) -> int:
                 if k:
                     worst = max(k, key=lambda r: r["delta"])
                     worst_same = max(k, key=lambda r: r["delta_same_test"])
+                    worst_ref = max(k, key=lambda r: r["delta_native_upscaled"])
                     print(f"  {budget:>8d} px {method:16s} {kind:10s} mean {statistics.mean(r['delta'] for r in k):+.2f}"
-                          f"  worst {worst['delta']:+.2f} ({worst['scene']}); same test: mean "
+                          f"  worst {worst['delta']:+.2f} ({worst['scene']}); against the native answer upscaled: "
+                          f"mean {statistics.mean(r['delta_native_upscaled'] for r in k):+.2f}, worst "
+                          f"{worst_ref['delta_native_upscaled']:+.2f} ({worst_ref['scene']}); same test: mean "
                           f"{statistics.mean(r['delta_same_test'] for r in k):+.2f}, worst "
                           f"{worst_same['delta_same_test']:+.2f} ({worst_same['scene']}); near edges "
                           f"{statistics.mean(r['d1_edges'] for r in k):.2f}; upsample "

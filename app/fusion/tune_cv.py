@@ -1,6 +1,7 @@
 """Choices made by cross-validation over scene groups of the real stereo folder, scored per kind.
 
     python -m app tune cv --root ../shared/realstereo --search completion   # the completion's segment planes
+    python -m app tune cv --root ../shared/realstereo --search holes        # closing the tele FOV's holes
     python -m app tune cv --root ../shared/realstereo --search modes        # prop, full and auto's rule
 
 Every real scene (KITTI streets, Middlebury rooms, ETH3D) is answered by every candidate, and its
@@ -11,6 +12,8 @@ the folds it did not see.
 
 * ``completion``: ``prop`` under each candidate :class:`CompletionConfig`, from one SGBM run per scene
   (:meth:`Pipeline.prop_variants`); no network.
+* ``holes``: ``prop`` with a street's FOV holes closed by the row's background alone or by the nearer of
+  the row's and the column's (``CompletionConfig.centre_holes``), the same way.
 * ``modes``: ``prop``, ``full`` and ``auto`` with the shipped networks, and the row-fill baseline. The
   networks were trained on the train split, so the modes that run them are scored only on the scenes
   their manifests do not name as training scenes; the rule candidates for ``auto`` are read off the scene
@@ -39,7 +42,7 @@ from app.evaluation.cross_validation import (
 )
 from app.fusion.completion import CompletionConfig, SegmentConfig
 
-SEARCHES = ("completion", "modes")
+SEARCHES = ("completion", "holes", "modes")
 
 
 def segment_candidates(base: CompletionConfig = CompletionConfig()) -> dict[str, CompletionConfig]:
@@ -60,6 +63,13 @@ def street_floor_candidates(base: CompletionConfig = CompletionConfig()) -> dict
     street = base.planes.street
     return {f"street floor {floor:g} px": replace(base, planes=replace(base.planes, street=replace(
         street, min_scale_px=floor))) for floor in (0.0, 2.0, 4.0, 6.0, 8.0)}
+
+
+def hole_candidates(base: CompletionConfig = CompletionConfig()) -> dict[str, CompletionConfig]:
+    """The search of 21 December (round 13): a street's FOV holes closed by the row's background alone, or
+    by the nearer of the row's and the column's backgrounds."""
+    return {f"street holes: {name}": replace(base, centre_holes=holes) for name, holes in (
+        ("row background", "background"), ("row or column background", "background_column"))}
 
 
 def score_real(root: str | Path, out: str | Path, names: list[str],
@@ -89,14 +99,14 @@ def score_real(root: str | Path, out: str | Path, names: list[str],
     return [s for s in load_scores(out) if s.method in names]
 
 
-def search_completion(root: str | Path, out: str | Path) -> str:
-    """Scores the segment-plane candidates, then the street floor's on today's segment planes; returns one
-    report per stage."""
+def search_completion(root: str | Path, out: str | Path, stages: list[dict[str, CompletionConfig]] | None = None) -> str:
+    """Scores the segment-plane candidates, then the street floor's on today's segment planes (or the
+    candidates of ``stages``); returns one report per stage."""
     from app.inference.modes import StereoSource
     from app.inference.pipeline import Pipeline, PipelineRequest
     from app.inference.registry import ModelRegistry
 
-    stages = [segment_candidates(), street_floor_candidates()]
+    stages = stages or [segment_candidates(), street_floor_candidates()]
     candidates = {n: c for stage in stages for n, c in stage.items()}
     pipeline = Pipeline(ModelRegistry.empty())  # prop needs no network
 

@@ -21,6 +21,7 @@ from app.errors import InvalidInput, ModelIntegrityError
 from app.fusion.classical_stereo import SgbmConfig, classical_stereo, stereo_region
 from app.fusion.completion import (
     CompletionConfig,
+    close_by_column,
     complete_surround,
     completion_from_record,
     fill_centre_holes,
@@ -197,6 +198,8 @@ class _Run:
         self.timings_ms: dict[str, float] = {}
         self.models_used: list[str] = []
         self._other_completions: dict[str, MapEstimate] = {}
+        self._closings: dict[tuple, MapEstimate] = {}
+        self._other_parts: dict = {}
 
     def _timed(self, name: str, fn):
         t0 = time.perf_counter()
@@ -251,15 +254,42 @@ class _Run:
         validation split the row closes them better than the networks do (D1 on KITTI's holes 37.2 %
         against SHG-Fusion's 42.0 %, Middlebury 29.4 against 30.1 %). In a street the strip along the FOV's
         left edge that the tele does not see takes the street side's values (:func:`street_strip`), as in
-        the completion. The learned stereo has no holes."""
+        the completion, and a hole beside a car is bounded by its column (``background_column``). The
+        learned stereo has no holes."""
         if self.learned:
             return self.centre
-        d, c = self.centre.disparity, self.centre.confidence
-        parts = self.street_parts
-        disp, conf = self._timed("completion", lambda: fill_centre_holes(
-            d, c, self.rig, self.p.surround.decay_px, background=self.p.surround.centre_holes == "background",
-            strip=street_strip(d, c, self.rig, self.p.surround.planes, parts)))
-        return MapEstimate(disp, conf)
+        return self._closed(self.p.surround)
+
+    def _closed(self, config: CompletionConfig) -> MapEstimate:
+        """The centre with the FOV's holes closed as ``config`` closes them (:func:`fill_centre_holes`),
+        memoised per hole settings: the networks' prior may close them by the row alone (their manifests'
+        settings), the pipeline's own settings by the row and the column, and the second is computed from
+        the first (:func:`close_by_column`)."""
+        key = (config.decay_px, config.centre_holes, config.planes)
+        if key not in self._closings:
+            d, c = self.centre.disparity, self.centre.confidence  # outside the timer: the stereo has its own
+            parts = self._street_parts_for(config.planes)
+            if config.centre_holes == "background_column":
+                rows = self._closed(replace(config, centre_holes="background"))
+                closed = (self._timed("completion", lambda: close_by_column(
+                    d, c, self.rig, rows.disparity, rows.confidence, config.decay_px))
+                          if parts[1] is not None else (rows.disparity, rows.confidence))
+            else:
+                closed = self._timed("completion", lambda: fill_centre_holes(
+                    d, c, self.rig, config.decay_px, background=config.centre_holes == "background",
+                    strip=street_strip(d, c, self.rig, config.planes, parts)))
+            self._closings[key] = MapEstimate(*closed)
+        return self._closings[key]
+
+    def _street_parts_for(self, planes) -> tuple[np.ndarray | None, np.ndarray | None]:
+        """:attr:`street_parts` for other plane settings than the pipeline's (a search over them)."""
+        if planes == self.p.surround.planes:
+            return self.street_parts
+        if planes not in self._other_parts:
+            centre = self.centre
+            self._other_parts[planes] = self._timed("completion", lambda: street_parts(
+                centre.disparity, centre.confidence, self.rig, planes))
+        return self._other_parts[planes]
 
     @cached_property
     def street_parts(self) -> tuple[np.ndarray | None, np.ndarray | None]:
@@ -283,13 +313,12 @@ class _Run:
         """:func:`complete_surround` of the centre with ``config``, reusing what this request computed for the
         pipeline's own settings where ``config`` asks for the same: the street parts (its plane settings) and
         the FOV's holes as the decision modes closed them (its hole settings, once those ran)."""
-        own = self.p.surround
         centre = self.centre  # each stage's timer holds its own work only
-        street = self.street_parts if config.planes == own.planes else None
-        decided = None if self.learned else self.__dict__.get("decision_centre")
-        same_holes = (config.decay_px, config.centre_holes, config.planes) == (own.decay_px, own.centre_holes,
-                                                                                 own.planes)
-        closed = (decided.disparity, decided.confidence) if decided is not None and same_holes else None
+        street = self._street_parts_for(config.planes)
+        closed = None
+        if config.centre_holes != "method" and not self.learned:
+            holes = self._closed(config)
+            closed = (holes.disparity, holes.confidence)
         disp, conf = self._timed("completion", lambda: complete_surround(
             self.req.wide, centre.disparity, centre.confidence, self.rig, config, street=street, closed=closed))
         return MapEstimate(disp, conf)

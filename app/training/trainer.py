@@ -262,8 +262,8 @@ def validate(task, data: PreparedDataset, device: torch.device, seed: int,
     task.net.eval()
     # the cached completion closes the tele FOV's holes by row when its settings say so (centre_holes: row
     # or background, the pipeline's decision closing them as its completion does)
-    row_closed = (validate_as == "decision"
-                  and check_cache_config(data.cache_dir)["completion"].get("centre_holes") in ("row", "background"))
+    closing = check_cache_config(data.cache_dir)["completion"].get("centre_holes")
+    row_closed = validate_as == "decision" and closing in ("row", "background", "background_column")
     counts: dict[str, np.ndarray] = {}  # kind -> [wrong, wrong_prior, err_sum, total]
     gen = torch.Generator().manual_seed(seed)
     for i in range(len(data)):

@@ -53,7 +53,7 @@ from app.fusion.completion.fgs import fgs_fill
 from app.fusion.completion.geodesic import geodesic_fill, geodesic_nearest
 from app.fusion.completion.ground import ground_plane
 from app.fusion.completion.hidden_strip import street_strip
-from app.fusion.completion.holes import fill_centre_holes
+from app.fusion.completion.holes import close_by_column, fill_centre_holes
 from app.fusion.completion.plane_fit import fit_plane_robust
 from app.fusion.completion.rows import row_fill
 from app.fusion.completion.segments import SegmentConfig, segment_planes
@@ -61,6 +61,6 @@ from app.fusion.completion.street import is_street, street_parts, street_scene, 
 
 __all__ = ["CENTRE_HOLES", "METHODS", "STREET_ADDED", "CompletionConfig", "FgsFillConfig", "GeodesicConfig",
            "PlaneConfig", "SegmentConfig", "StreetConfig", "background_planes", "complete_surround", "completion_from_record",
-           "fgs_fill", "fill_centre_holes", "fit_plane_robust", "geodesic_fill", "geodesic_nearest",
+           "close_by_column", "fgs_fill", "fill_centre_holes", "fit_plane_robust", "geodesic_fill", "geodesic_nearest",
            "ground_plane", "is_street", "row_fill", "segment_planes", "street_parts", "street_scene", "street_sides",
            "street_strip"]

@@ -52,8 +52,9 @@ def complete_surround(wide: np.ndarray, centre: np.ndarray, confidence: np.ndarr
     if config.centre_holes != "method":
         # after the method, which fits its planes and seeds its fill on measured values only
         closed, closed_conf = closed or fill_centre_holes(
-            d, c, rig, config.decay_px, background=config.centre_holes == "background",
-            strip=_hidden_strip(street[1], rig, config.planes.street))
+            d, c, rig, config.decay_px, background=config.centre_holes in ("background", "background_column"),
+            strip=_hidden_strip(street[1], rig, config.planes.street),
+            column_background=street[1] is not None and config.centre_holes == "background_column")
         use = ~np.isfinite(d) & np.isfinite(closed)
         out, conf = np.where(use, closed, out), np.where(use, closed_conf, conf)
     return out.astype(np.float32), conf.astype(np.float32)

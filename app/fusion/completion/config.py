@@ -10,7 +10,7 @@ from app.fusion.completion.segments import SegmentConfig
 
 
 METHODS = ("row", "planes", "geodesic", "fgs")
-CENTRE_HOLES = ("row", "background", "method")
+CENTRE_HOLES = ("row", "background", "background_column", "method")
 
 
 @dataclass(frozen=True)
@@ -165,7 +165,14 @@ class CompletionConfig:
         plane_confidence: the confidence given to pixels filled from the background planes.
         centre_holes: 'row' closes the holes inside the tele FOV with the nearest valid value in their row
             (:func:`fill_centre_holes`) before the method fills the rest; 'background' with the farther of
-            the row's two neighbours, where it has both; 'method' leaves them to the method.
+            the row's two neighbours, where it has both; 'background_column' as 'background', and in a
+            street a hole with a match left of it in its row takes the nearer of the row's background and
+            its column's (the farther of the column's two neighbours); 'method' leaves them to the method.
+            In a street most such holes are occlusions beside a car or a post, where the row's background
+            can reach far across the road and the column's neighbours bound it. 'background_column' was
+            chosen in every fold of a cross-validation over KITTI's scene groups (docs/tuning.md, round
+            13: the FOV's D1 6.1 -> 5.9 %); the rooms are no street and keep 'background' (there the
+            column lost).
         segments: outside a street, each region of the wide image measured inside the FOV continues as its
             own plane (:mod:`app.fusion.completion.segments`) over the method's fill.
     """
@@ -176,7 +183,7 @@ class CompletionConfig:
     fgs: FgsFillConfig = field(default_factory=FgsFillConfig)
     decay_px: float = 50.0
     plane_confidence: float = 0.1
-    centre_holes: str = "background"
+    centre_holes: str = "background_column"
     # chosen by cross-validation over scene groups (python -m app tune cv --search completion, docs/tuning.md)
     segments: SegmentConfig = field(default_factory=lambda: SegmentConfig(enabled=True, k=100.0, min_fraction=0.02,
                                                                           clip=1.2))
