@@ -17,6 +17,8 @@ def cmd_tune(args) -> int:
             print(tune_cv.search_completion(args.root, out))
         elif args.search == "holes":
             print(tune_cv.search_completion(args.root, out, [tune_cv.hole_candidates()]))
+        elif args.search == "sgbm":
+            print(tune_cv.search_sgbm(args.root, out))
         else:
             print(tune_cv.search_modes(args.root, out, args.store))
         return 0
@@ -49,9 +51,9 @@ def add_tune(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--split", choices=("train", "val"), default="val", help="real --measure: which split")
     p.add_argument("--street", action="store_true",
                    help="real: rounds 8-9 only, the street sides and the holes' fill from today's defaults")
-    p.add_argument("--search", choices=("completion", "holes", "modes"), default="completion",
-                   help="cv: score the completion's candidates or the closing of a street's FOV holes (no "
-                        "network), or the modes and auto's rule")
+    p.add_argument("--search", choices=("completion", "holes", "sgbm", "modes"), default="completion",
+                   help="cv: score the completion's candidates, the closing of a street's FOV holes or SGBM's "
+                        "settings (no network), or the modes and auto's rule")
     p.add_argument("--out", type=Path, default=None,
                    help="cv: the per-scene scores (JSON lines; a rerun resumes), default runs/cv/SEARCH.jsonl")
     p.add_argument("--store", type=Path, default=Path("model_store"), help="cv --search modes: the model store")

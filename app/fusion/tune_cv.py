@@ -2,6 +2,7 @@
 
     python -m app tune cv --root ../shared/realstereo --search completion   # the completion's segment planes
     python -m app tune cv --root ../shared/realstereo --search holes        # closing the tele FOV's holes
+    python -m app tune cv --root ../shared/realstereo --search sgbm         # SGBM's settings
     python -m app tune cv --root ../shared/realstereo --search modes        # prop, full and auto's rule
 
 Every real scene (KITTI streets, Middlebury rooms, ETH3D) is answered by every candidate, and its
@@ -14,6 +15,7 @@ the folds it did not see.
   (:meth:`Pipeline.prop_variants`); no network.
 * ``holes``: ``prop`` with a street's FOV holes closed by the row's background alone or by the nearer of
   the row's and the column's (``CompletionConfig.centre_holes``), the same way.
+* ``sgbm``: ``prop`` under SGBM settings around today's (:func:`sgbm_candidates`), one SGBM run each.
 * ``modes``: ``prop``, ``full`` and ``auto`` with the shipped networks, and the row-fill baseline. The
   networks were trained on the train split, so the modes that run them are scored only on the scenes
   their manifests do not name as training scenes; the rule candidates for ``auto`` are read off the scene
@@ -40,9 +42,10 @@ from app.evaluation.cross_validation import (
     nested_selection,
     scene_counts,
 )
+from app.fusion.classical_stereo import SgbmConfig
 from app.fusion.completion import CompletionConfig, SegmentConfig
 
-SEARCHES = ("completion", "holes", "modes")
+SEARCHES = ("completion", "holes", "sgbm", "modes")
 
 
 def segment_candidates(base: CompletionConfig = CompletionConfig()) -> dict[str, CompletionConfig]:
@@ -70,6 +73,32 @@ def hole_candidates(base: CompletionConfig = CompletionConfig()) -> dict[str, Co
     by the nearer of the row's and the column's backgrounds."""
     return {f"street holes: {name}": replace(base, centre_holes=holes) for name, holes in (
         ("row background", "background"), ("row or column background", "background_column"))}
+
+
+def sgbm_candidates(base: SgbmConfig = SgbmConfig()) -> dict[str, SgbmConfig]:
+    """SGBM settings around today's (round 6's): the block size and the smoothness penalty P2, which a
+    first look at KITTI's FOV alone (tuning.md, round 13) left undecided."""
+    return {"sgbm: today's (block 7, P2 96)": base,
+            "sgbm: block 5": replace(base, block_size=5),
+            "sgbm: P2 64": replace(base, p2_per_px=64),
+            "sgbm: block 5, P2 64": replace(base, block_size=5, p2_per_px=64)}
+
+
+def search_sgbm(root: str | Path, out: str | Path) -> str:
+    """Scores ``prop`` under each of :func:`sgbm_candidates` on every real scene; returns the report."""
+    from app.inference.modes import StereoSource
+    from app.inference.pipeline import Pipeline, PipelineRequest
+    from app.inference.registry import ModelRegistry
+
+    candidates = sgbm_candidates()
+    pipelines = {n: Pipeline(ModelRegistry.empty(), classical=c) for n, c in candidates.items()}
+
+    def answer(s, todo):
+        request = PipelineRequest(s.wide, s.tele, s.rig, "prop", StereoSource.classical)
+        return {n: pipelines[n].run(request).disparity for n in todo}, {}
+
+    scores = score_real(root, out, list(candidates), answer)
+    return report(scores, {n: n for n in candidates})
 
 
 def score_real(root: str | Path, out: str | Path, names: list[str],

@@ -1,0 +1,136 @@
+"""Cross-validation over scene groups (app/evaluation/cross_validation.py) and the CV tuner's candidates."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from app.evaluation.cross_validation import (
+    SceneScore,
+    apply_rule,
+    assign_folds,
+    fold_summary,
+    load_scores,
+    nested_selection,
+    objective,
+    save_scores,
+    scene_counts,
+)
+from app.geometry import TeleWideRig
+
+
+def _score(scene, kind, group, method, d1, n=100, cen=(50, None), features=None):
+    cen_n, cen_d1 = cen[0], d1 // 2 if cen[1] is None else cen[1]
+    counts = {"all": {"n": n, "d1": d1, "bad1": d1},
+              "cen": {"n": cen_n, "d1": cen_d1, "bad1": cen_d1},
+              "sur": {"n": n - cen_n, "d1": d1 - cen_d1, "bad1": d1 - cen_d1}}
+    return SceneScore(scene, kind, group, method, counts, features or {})
+
+
+def _scenes():
+    """12 KITTI frames in 6 groups of two, 6 rooms in 3 groups, 4 ETH3D pairs in 2 places."""
+    out = []
+    for i in range(12):
+        out.append(("kitti", f"k{i}", f"kg{i // 2}"))
+    for i in range(6):
+        out.append(("middlebury", f"r{i}", f"rg{i // 2}"))
+    for i in range(4):
+        out.append(("eth3d", f"e{i}", f"eg{i // 2}"))
+    return out
+
+
+def test_folds_keep_each_group_together_and_give_each_kind_its_folds():
+    scores = [_score(s, k, g, "m", 10) for k, s, g in _scenes()]
+    folds = assign_folds(scores, {"kitti": 3, "middlebury": 5, "eth3d": 4})
+    assert set(folds) == {f"{k}/{g}" for k, _, g in _scenes()}  # one fold per group, so a group never splits
+    kitti = [folds[f"kitti/kg{i}"] for i in range(6)]
+    assert sorted(kitti) == [0, 0, 1, 1, 2, 2]  # 6 groups dealt round robin into 3 folds
+    assert sorted(folds[f"middlebury/rg{i}"] for i in range(3)) == [0, 1, 2]  # at most one fold per group
+    assert sorted(folds[f"eth3d/eg{i}"] for i in range(2)) == [0, 1]
+    assert assign_folds(scores, {"kitti": 3}) == assign_folds(list(reversed(scores)), {"kitti": 3})
+
+
+def test_fold_summary_pools_pixels_per_kind_and_averages_the_kinds():
+    scores = [_score("k0", "kitti", "a", "m", 10, n=100), _score("k1", "kitti", "b", "m", 30, n=300),
+              _score("r0", "middlebury", "c", "m", 50, n=100)]
+    folds = {"kitti/a": 0, "kitti/b": 1, "middlebury/c": 0}
+    s = fold_summary(scores, folds)
+    assert s["kitti"]["d1_all"] == pytest.approx(100 * 40 / 400)  # pooled, not the mean of 10 % and 10 %
+    assert s["kitti"]["fold_mean"] == pytest.approx(10.0) and s["kitti"]["fold_std"] == pytest.approx(0.0)
+    assert s["middlebury"]["d1_all"] == pytest.approx(50.0)
+    assert s["mean"]["d1_all"] == pytest.approx(30.0) == objective(scores)
+
+
+def test_a_rule_picks_a_method_per_scene_from_its_features():
+    scores = []
+    for i, street in enumerate((True, False)):
+        f = {"street": float(street)}
+        scores += [_score(f"s{i}", "kitti", f"g{i}", "full", 10 if street else 60, features=f),
+                   _score(f"s{i}", "kitti", f"g{i}", "prop", 20, features=f)]
+    ruled = apply_rule(scores, lambda s: "full" if s.features["street"] else "prop", "auto")
+    assert sorted(s.counts["all"]["d1"] for s in ruled) == [10, 20] and {s.method for s in ruled} == {"auto"}
+
+
+def test_nested_selection_scores_each_choice_on_the_fold_it_did_not_see():
+    rng = np.random.default_rng(0)
+    scores = []
+    for kind, scene, group in _scenes():
+        base = int(rng.integers(20, 40))
+        scores += [_score(scene, kind, group, "good", base), _score(scene, kind, group, "bad", base + 5)]
+    folds = assign_folds(scores)
+    picked = nested_selection(scores, {"good": "good", "bad": "bad"}, folds)
+    assert picked["chosen"] == ["good"] * (max(folds.values()) + 1)
+    good = fold_summary(apply_rule(scores, "good"), folds)
+    assert picked["summary"]["mean"]["d1_all"] == pytest.approx(good["mean"]["d1_all"])
+
+
+def test_a_candidate_that_wins_only_on_the_fold_it_is_scored_on_is_not_chosen_there():
+    """Held-out scoring: 'lucky' is best on fold 0 alone and worse elsewhere, so no fold's choice is it,
+    and the held-out figure of fold 0 is the other candidate's."""
+    scores = []
+    for i in range(4):
+        scores += [_score(f"k{i}", "kitti", f"g{i}", "steady", 30), _score(f"k{i}", "kitti", f"g{i}", "lucky",
+                                                                               5 if i == 0 else 60)]
+    folds = {f"kitti/g{i}": i for i in range(4)}
+    picked = nested_selection(scores, {"steady": "steady", "lucky": "lucky"}, folds)
+    assert picked["chosen"] == ["steady"] * 4
+    assert picked["summary"]["kitti"]["d1_all"] == pytest.approx(30.0)
+
+
+def test_scores_round_trip_and_count_a_missing_estimate_as_wrong(tmp_path):
+    rig = TeleWideRig.centred((40, 80), zoom=2.0)
+    gt = np.full((40, 80), 20.0, np.float32)
+    pred = gt.copy()
+    pred[:, :10] = np.nan  # no estimate: wrong for D1 and bad-1
+    pred[:, 10:20] += 0.5  # within both tolerances
+    pred[:, 20:30] += 2.0  # D1 right, bad-1 wrong
+    counts = scene_counts(pred, gt, rig)
+    assert counts["all"] == {"n": 3200, "d1": 400, "bad1": 800}
+    assert counts["cen"]["n"] + counts["sur"]["n"] == 3200
+    scores = [SceneScore("a", "kitti", "g", "m", counts, {"street": 1.0})]
+    save_scores(scores, tmp_path / "s.jsonl")
+    assert load_scores(tmp_path / "s.jsonl") == scores
+
+
+def test_the_hole_search_differs_from_the_defaults_in_the_closing_of_the_holes_only():
+    from dataclasses import replace
+
+    from app.fusion.completion import CompletionConfig
+    from app.fusion.tune_cv import hole_candidates
+
+    cands = hole_candidates()
+    assert {c.centre_holes for c in cands.values()} == {"background", "background_column"}
+    for c in cands.values():
+        assert replace(c, centre_holes=CompletionConfig().centre_holes) == CompletionConfig()
+
+
+def test_the_sgbm_search_starts_from_todays_settings():
+    from dataclasses import replace
+
+    from app.fusion.classical_stereo import SgbmConfig
+    from app.fusion.tune_cv import sgbm_candidates
+
+    cands = list(sgbm_candidates().values())
+    assert cands[0] == SgbmConfig() and len(set(cands)) == len(cands)
+    for c in cands:
+        assert replace(c, block_size=SgbmConfig().block_size, p2_per_px=SgbmConfig().p2_per_px) == SgbmConfig()
