@@ -175,9 +175,10 @@ def main(argv: list[str] | None = None) -> int:
                     worst_same = max(k, key=lambda r: r["delta_same_test"])
                     worst_ref = max(k, key=lambda r: r["delta_native_upscaled"])
                     print(f"  {budget:>8d} px {method:16s} {kind:10s} mean {statistics.mean(r['delta'] for r in k):+.2f}"
-                          f"  worst {worst['delta']:+.2f} ({worst['scene']}); against the native answer upscaled: "
-                          f"mean {statistics.mean(r['delta_native_upscaled'] for r in k):+.2f}, worst "
-                          f"{worst_ref['delta_native_upscaled']:+.2f} ({worst_ref['scene']}); same test: mean "
+                          f"  worst {worst['delta']:+.2f} ({worst['scene']}); against the native answer "
+                          f"upscaled: mean {statistics.mean(r['delta_native_upscaled'] for r in k):+.2f}, "
+                          f"worst {worst_ref['delta_native_upscaled']:+.2f} ({worst_ref['scene']}); "
+                          f"same test: mean "
                           f"{statistics.mean(r['delta_same_test'] for r in k):+.2f}, worst "
                           f"{worst_same['delta_same_test']:+.2f} ({worst_same['scene']}); near edges "
                           f"{statistics.mean(r['d1_edges'] for r in k):.2f}; upsample "

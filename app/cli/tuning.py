@@ -52,8 +52,8 @@ def add_tune(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--street", action="store_true",
                    help="real: rounds 8-9 only, the street sides and the holes' fill from today's defaults")
     p.add_argument("--search", choices=("completion", "holes", "sgbm", "modes"), default="completion",
-                   help="cv: score the completion's candidates, the closing of a street's FOV holes or SGBM's "
-                        "settings (no network), or the modes and auto's rule")
+                   help="cv: score the completion's candidates, the closing of a street's FOV holes or "
+                        "SGBM's settings (no network), or the modes and auto's rule")
     p.add_argument("--out", type=Path, default=None,
                    help="cv: the per-scene scores (JSON lines; a rerun resumes), default runs/cv/SEARCH.jsonl")
     p.add_argument("--store", type=Path, default=Path("model_store"), help="cv --search modes: the model store")

@@ -16,10 +16,10 @@ the folds it did not see.
 * ``holes``: ``prop`` with a street's FOV holes closed by the row's background alone or by the nearer of
   the row's and the column's (``CompletionConfig.centre_holes``), the same way.
 * ``sgbm``: ``prop`` under SGBM settings around today's (:func:`sgbm_candidates`), one SGBM run each.
-* ``modes``: ``prop``, ``full`` and ``auto`` with the shipped networks, and the row-fill baseline. The
-  networks were trained on the train split, so the modes that run them are scored only on the scenes
-  their manifests do not name as training scenes; the rule candidates for ``auto`` are read off the scene
-  features (the street test, the measured scale) without running anything again.
+* ``modes``: ``prop``, ``rgbd_ds``, ``full`` and ``auto`` with the shipped networks, and the row-fill
+  baseline. The networks were trained on the train split, so the modes that run them are scored only on
+  the scenes their manifests do not name as training scenes; the rule candidates for ``auto`` are read
+  off the scene features (the street test, the measured scale) without running anything again.
 """
 
 from __future__ import annotations
@@ -128,7 +128,8 @@ def score_real(root: str | Path, out: str | Path, names: list[str],
     return [s for s in load_scores(out) if s.method in names]
 
 
-def search_completion(root: str | Path, out: str | Path, stages: list[dict[str, CompletionConfig]] | None = None) -> str:
+def search_completion(root: str | Path, out: str | Path,
+                      stages: list[dict[str, CompletionConfig]] | None = None) -> str:
     """Scores the segment-plane candidates, then the street floor's on today's segment planes (or the
     candidates of ``stages``); returns one report per stage."""
     from app.inference.modes import StereoSource
@@ -161,7 +162,9 @@ def search_modes(root: str | Path, out: str | Path, store: Path) -> str:
     trained = set(registry.get(RGBD_SIDENET).manifest.training.get("scenes", []))
     floor = registry.get(RGBD_SIDENET).manifest.preprocessing.min_scale_px
     work_width = registry.get(RGBD_SIDENET).manifest.preprocessing.work_width
-    modes = ["prop", AUTO_STREET_MODE, "auto"]
+    # rgbd_ds: RGBD-SHG-SIDENet alone with the decision selection, the mode a network trained on every kind
+    # could answer every kind with (full also fuses SHG-Fusion, trained on streets)
+    modes = ["prop", "rgbd_ds", AUTO_STREET_MODE, "auto"]
 
     def answer(s, todo):
         results = pipeline.run_modes(PipelineRequest(s.wide, s.tele, s.rig, "prop", StereoSource.classical), modes)
@@ -175,14 +178,15 @@ def search_modes(root: str | Path, out: str | Path, store: Path) -> str:
     scores = score_real(root, out, modes + ["rowfill"], answer)
     held_out = [s for s in scores if s.scene not in trained]
 
-    def gate(min_scale: float | None):
+    def gate(min_scale: float | None, other: str = "prop"):
         def rule(s: SceneScore) -> str:
             ok = s.features["street"] and (min_scale is None or s.features["work_scale_px"] >= min_scale)
-            return AUTO_STREET_MODE if ok else "prop"
+            return AUTO_STREET_MODE if ok else other
         return rule
 
-    candidates: dict = {"prop": "prop", "rowfill": "rowfill", "full": AUTO_STREET_MODE,
-                        "street: full (no scale floor)": gate(None)}
+    candidates: dict = {"prop": "prop", "rowfill": "rowfill", "full": AUTO_STREET_MODE, "rgbd_ds": "rgbd_ds",
+                        "street: full (no scale floor)": gate(None),
+                        "street: full, else rgbd_ds": gate(None, "rgbd_ds")}
     if floor is not None:
         candidates[f"street at >= {floor:g} working px: full (auto)"] = gate(floor)
     return report(held_out, candidates)

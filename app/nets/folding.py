@@ -35,7 +35,9 @@ def fold_batch_norms(net: nn.Module) -> nn.Module:
         names = list(module._modules)
         for first, second in zip(names, names[1:]):
             conv, norm = module._modules[first], module._modules[second]
-            if isinstance(norm, _NORMS) and norm.track_running_stats and isinstance(conv, _CONVS + _TRANSPOSED):
-                module._modules[first] = fuse_conv_bn_eval(conv, norm, transpose=isinstance(conv, _TRANSPOSED))
+            norm_after_conv = isinstance(conv, _CONVS + _TRANSPOSED) and isinstance(norm, _NORMS)
+            if norm_after_conv and norm.track_running_stats:
+                transposed = isinstance(conv, _TRANSPOSED)
+                module._modules[first] = fuse_conv_bn_eval(conv, norm, transpose=transposed)
                 module._modules[second] = nn.Identity()
     return net

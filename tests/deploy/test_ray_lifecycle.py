@@ -166,7 +166,9 @@ def slow_files():
 
 
 def test_in_flight_request_finishes_after_sigterm_to_the_group(slow_files):
-    with ray_server() as (proc, base):
+    # a grace period no busy machine runs out of: this test is about the drain, not the request's speed (on
+    # two cores shared with a training run the request took longer than the default 10 s)
+    with ray_server(TW_SHUTDOWN_GRACE_S="120") as (proc, base):
         ray_procs = _descendants(proc.pid)
         inflight = _post_in_thread(base, slow_files)
         _wait_busy(base)

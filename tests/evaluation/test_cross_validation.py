@@ -132,5 +132,6 @@ def test_the_sgbm_search_starts_from_todays_settings():
 
     cands = list(sgbm_candidates().values())
     assert cands[0] == SgbmConfig() and len(set(cands)) == len(cands)
+    today = SgbmConfig()
     for c in cands:
-        assert replace(c, block_size=SgbmConfig().block_size, p2_per_px=SgbmConfig().p2_per_px) == SgbmConfig()
+        assert replace(c, block_size=today.block_size, p2_per_px=today.p2_per_px) == today

@@ -22,8 +22,8 @@ def _norms_after_convs(net: nn.Module) -> int:
     for module in net.modules():
         if isinstance(module, nn.Sequential):
             kids = list(module.children())
-            count += sum(isinstance(a, nn.modules.conv._ConvNd) and isinstance(b, nn.modules.batchnorm._BatchNorm)
-                         for a, b in zip(kids, kids[1:]))
+            count += sum(isinstance(a, nn.modules.conv._ConvNd)
+                         and isinstance(b, nn.modules.batchnorm._BatchNorm) for a, b in zip(kids, kids[1:]))
     return count
 
 

@@ -60,7 +60,7 @@ from app.fusion.completion.segments import SegmentConfig, segment_planes
 from app.fusion.completion.street import is_street, street_parts, street_scene, street_sides
 
 __all__ = ["CENTRE_HOLES", "METHODS", "STREET_ADDED", "CompletionConfig", "FgsFillConfig", "GeodesicConfig",
-           "PlaneConfig", "SegmentConfig", "StreetConfig", "background_planes", "complete_surround", "completion_from_record",
-           "close_by_column", "fgs_fill", "fill_centre_holes", "fit_plane_robust", "geodesic_fill", "geodesic_nearest",
-           "ground_plane", "is_street", "row_fill", "segment_planes", "street_parts", "street_scene", "street_sides",
-           "street_strip"]
+           "PlaneConfig", "SegmentConfig", "StreetConfig", "background_planes", "close_by_column",
+           "complete_surround", "completion_from_record", "fgs_fill", "fill_centre_holes", "fit_plane_robust",
+           "geodesic_fill", "geodesic_nearest", "ground_plane", "is_street", "row_fill", "segment_planes",
+           "street_parts", "street_scene", "street_sides", "street_strip"]
