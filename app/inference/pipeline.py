@@ -310,9 +310,9 @@ class _Run:
         return self._complete(self.p.surround)
 
     def _complete(self, config: CompletionConfig) -> MapEstimate:
-        """:func:`complete_surround` of the centre with ``config``, reusing what this request computed for the
-        pipeline's own settings where ``config`` asks for the same: the street parts (its plane settings) and
-        the FOV's holes as the decision modes closed them (its hole settings, once those ran)."""
+        """:func:`complete_surround` of the centre with ``config``, reusing what this request computed
+        already: the street parts of its plane settings and the FOV's holes closed as it closes them
+        (:meth:`_closed`, shared with the decision modes)."""
         centre = self.centre  # each stage's timer holds its own work only
         street = self._street_parts_for(config.planes)
         closed = None

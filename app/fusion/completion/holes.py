@@ -1,4 +1,5 @@
-"""Hole closing: the holes of a centre estimate inside the tele FOV take a valid value of their row."""
+"""Hole closing: the holes of a centre estimate inside the tele FOV take a valid value of their row (in a
+street, bounded by their column)."""
 
 from __future__ import annotations
 
