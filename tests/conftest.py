@@ -84,6 +84,34 @@ def render_pair(hw: tuple[int, int] = (96, 256), disparity_px: int = 3, seed: in
     return Pair(np.ascontiguousarray(wide), tele, float(disparity_px))
 
 
+def render_street_pair(hw: tuple[int, int] = (120, 384), zoom: int = 2):
+    """A rendered street: a textured road whose disparity grows from 0 at its horizon (row 48, 40 % of the
+    height) toward the bottom, far structure (d = 1) above it. Returns (wide, tele, rig)."""
+    from app.geometry import TeleWideRig
+
+    rng = np.random.default_rng(3)
+    H, W = hw
+    h, w = H * zoom, W * zoom
+    tex = cv2.resize(rng.random((h // 3, w // 3)).astype(np.float32), (w, h), interpolation=cv2.INTER_CUBIC)
+    tex = (np.clip(tex, 0, 1) * 255).astype(np.uint8)
+    rows = np.arange(h, dtype=np.float32)[:, None] / zoom
+    disp = np.broadcast_to(np.maximum(1.0, 0.5 * (rows - 48.0)), (h, w)).astype(np.float32) * zoom
+    # the right view at tele resolution: right(x) = left(x + d)
+    mx = (np.arange(w, dtype=np.float32)[None, :] + disp).astype(np.float32)
+    my = np.broadcast_to(np.arange(h, dtype=np.float32)[:, None], (h, w)).astype(np.float32)
+    right = cv2.remap(tex, mx, my, cv2.INTER_LINEAR, borderMode=cv2.BORDER_REFLECT)
+    rig = TeleWideRig.centred(hw, zoom=float(zoom))
+    x0, y0, x1, y1 = rig.tele_rect
+    wide = cv2.resize(tex, (W, H), interpolation=cv2.INTER_AREA)
+    tele = right[y0 * zoom:y1 * zoom, x0 * zoom:x1 * zoom]
+    return np.repeat(wide[..., None], 3, -1), np.ascontiguousarray(np.repeat(tele[..., None], 3, -1)), rig
+
+
+@pytest.fixture(scope="session")
+def street_pair():
+    return render_street_pair()
+
+
 @pytest.fixture(scope="session")
 def pair() -> Pair:
     return render_pair()

@@ -19,6 +19,10 @@ def cmd_tune(args) -> int:
             print(tune_cv.search_completion(args.root, out, [tune_cv.hole_candidates()]))
         elif args.search == "sgbm":
             print(tune_cv.search_sgbm(args.root, out))
+        elif args.search == "hole-selector":
+            from app.fusion.fit_hole_selector import fit_and_report
+
+            print(fit_and_report(args.root, args.out))
         else:
             print(tune_cv.search_modes(args.root, out, args.store))
         return 0
@@ -51,10 +55,13 @@ def add_tune(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--split", choices=("train", "val"), default="val", help="real --measure: which split")
     p.add_argument("--street", action="store_true",
                    help="real: rounds 8-9 only, the street sides and the holes' fill from today's defaults")
-    p.add_argument("--search", choices=("completion", "holes", "sgbm", "modes"), default="completion",
+    p.add_argument("--search", choices=("completion", "holes", "sgbm", "modes", "hole-selector"),
+                   default="completion",
                    help="cv: score the completion's candidates, the closing of a street's FOV holes or "
-                        "SGBM's settings (no network), or the modes and auto's rule")
+                        "SGBM's settings (no network), or the modes and auto's rule; or fit the hole "
+                        "selector (cross-validated) and write the shipped one")
     p.add_argument("--out", type=Path, default=None,
-                   help="cv: the per-scene scores (JSON lines; a rerun resumes), default runs/cv/SEARCH.jsonl")
+                   help="cv: the per-scene scores (JSON lines; a rerun resumes), default runs/cv/SEARCH.jsonl; "
+                        "for hole-selector the store folder it writes into (default model_store/classical)")
     p.add_argument("--store", type=Path, default=Path("model_store"), help="cv --search modes: the model store")
     p.set_defaults(func=cmd_tune)

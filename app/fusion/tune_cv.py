@@ -76,12 +76,28 @@ def hole_candidates(base: CompletionConfig = CompletionConfig()) -> dict[str, Co
 
 
 def sgbm_candidates(base: SgbmConfig = SgbmConfig()) -> dict[str, SgbmConfig]:
-    """SGBM settings around today's (round 6's): the block size and the smoothness penalty P2, which a
-    first look at KITTI's FOV alone (tuning.md, round 13) left undecided."""
+    """SGBM settings around round 6's (today's): the block size and the smoothness penalty P2, which a
+    first look at KITTI's FOV alone (tuning.md, round 13) left undecided, then the margins around block 5
+    (round 14). Block 5 wins ``prop`` on every kind, but the street networks were trained on block 7's
+    matches and lose with block 5's, so the default stays (tuning.md, round 14)."""
+    # The names are the records' keys in runs/cv (a rerun resumes): each names its difference from today's.
+    block5 = replace(base, block_size=5)
     return {"sgbm: today's (block 7, P2 96)": base,
-            "sgbm: block 5": replace(base, block_size=5),
+            "sgbm: block 5": block5,
             "sgbm: P2 64": replace(base, p2_per_px=64),
-            "sgbm: block 5, P2 64": replace(base, block_size=5, p2_per_px=64)}
+            "sgbm: block 5, P2 64": replace(block5, p2_per_px=64),
+            # round 14, around block 5: a 5-px window with today's absolute penalties (P = p * block**2),
+            # a 3-px window, and block 5's other margins
+            "sgbm: block 5, P1 16, P2 192": replace(block5, p1_per_px=16, p2_per_px=192),
+            "sgbm: block 5, P2 128": replace(block5, p2_per_px=128),
+            "sgbm: block 3": replace(base, block_size=3),
+            "sgbm: block 5, uniqueness 10": replace(block5, uniqueness_ratio=10),
+            "sgbm: block 5, uniqueness 2": replace(block5, uniqueness_ratio=2),
+            # the left-right check's tolerance (tele px): a looser check keeps more of the matches beside
+            # occlusions, whose holes are a third of KITTI's FOV error
+            "sgbm: left-right 1.5": replace(base, lr_max_diff_px=1.5),
+            "sgbm: left-right 2": replace(base, lr_max_diff_px=2.0),
+            "sgbm: left-right 3": replace(base, lr_max_diff_px=3.0)}
 
 
 def search_sgbm(root: str | Path, out: str | Path) -> str:

@@ -29,6 +29,7 @@ from app.fusion.completion import (
     street_scene,
     street_strip,
 )
+from app.fusion.completion.hole_selector import HoleSelector, shipped_selector
 from app.fusion.decision import Source, decision_select
 from app.fusion.scale import measured_scale
 from app.fusion.seam import SeamConfig, smooth_seam
@@ -97,12 +98,24 @@ class Pipeline(ModeAvailability):
     def __init__(self, registry: ModelRegistry, classical: SgbmConfig | None = None,
                  surround: CompletionConfig | None = None, seam: SeamConfig | None = None,
                  preferred_stereo: StereoSource | str = StereoSource.classical,
-                 upsample: UpsampleConfig | None = None) -> None:
+                 upsample: UpsampleConfig | None = None, hole_selector: HoleSelector | None | str = "shipped") -> None:
+        """``hole_selector``: what closes a street's FOV holes under ``centre_holes='learned'``; "shipped"
+        (:func:`shipped_selector`) or None for the fixed closing."""
         super().__init__(registry, preferred_stereo)
+        self.hole_selector = shipped_selector() if hole_selector == "shipped" else hole_selector
         self.classical = classical or SgbmConfig()
         self.surround = surround or CompletionConfig()
         self.seam = seam or SeamConfig()
         self.upsample = upsample or UpsampleConfig()
+        self._prior_completions: dict[str, CompletionConfig] = {}
+
+    def prior_completion(self, pred) -> CompletionConfig:
+        """The completion settings a model's prior was trained with (its manifest's ``prior_completion``),
+        or the pipeline's own when it records none; parsed once per model (about 2 ms a request otherwise)."""
+        if pred.tag not in self._prior_completions:
+            stored = pred.manifest.preprocessing.prior_completion
+            self._prior_completions[pred.tag] = completion_from_record(stored) if stored else self.surround
+        return self._prior_completions[pred.tag]
 
     def run(self, request: PipelineRequest) -> PipelineResult:
         self.check(request.mode, request.stereo)
@@ -263,13 +276,22 @@ class _Run:
     def _closed(self, config: CompletionConfig) -> MapEstimate:
         """The centre with the FOV's holes closed as ``config`` closes them (:func:`fill_centre_holes`),
         memoised per hole settings: the networks' prior may close them by the row alone (their manifests'
-        settings), the pipeline's own settings by the row and the column, and the second is computed from
-        the first (:func:`close_by_column`)."""
+        settings), the pipeline's own settings by the row and the column and then the hole selector, each
+        computed from the one before (:func:`close_by_column`, :meth:`HoleSelector.close`)."""
         key = (config.decay_px, config.centre_holes, config.planes)
         if key not in self._closings:
             d, c = self.centre.disparity, self.centre.confidence  # outside the timer: the stereo has its own
             parts = self._street_parts_for(config.planes)
-            if config.centre_holes == "background_column":
+            selector = self.p.hole_selector
+            if config.centre_holes == "learned":
+                fixed = self._closed(replace(config, centre_holes="background_column"))
+                closed = (fixed.disparity, fixed.confidence)
+                if parts[1] is not None and selector is not None:
+                    closed = self._timed("completion", lambda: selector.close(
+                        self.req.wide, d, c, self.rig, *closed, config.decay_px))
+                    if selector.tag not in self.models_used:  # a fitted model ran: the answer says so
+                        self.models_used.append(selector.tag)
+            elif config.centre_holes == "background_column":
                 rows = self._closed(replace(config, centre_holes="background"))
                 closed = (self._timed("completion", lambda: close_by_column(
                     d, c, self.rig, rows.disparity, rows.confidence, config.decay_px))
@@ -326,8 +348,7 @@ class _Run:
     def completion_for(self, pred) -> MapEstimate:
         """The classical completion with the settings a model was trained with (its manifest's
         ``prior_completion``), or the pipeline's own when it records none."""
-        stored = pred.manifest.preprocessing.prior_completion
-        return self.completion_with(completion_from_record(stored) if stored else self.p.surround)
+        return self.completion_with(self.p.prior_completion(pred))
 
     def completion_with(self, config: CompletionConfig) -> MapEstimate:
         """The classical completion with other settings than the pipeline's (memoised per settings)."""

@@ -91,8 +91,9 @@ class ModelRegistry:
                         net, onnx = _onnx_engine(vdir, manifest, net, cache)
                     else:  # the ONNX graphs are exported from the unfolded module, the weights in the store
                         from app.nets.folding import fold_batch_norms
+                        from app.nets.memory_layout import to_channels_last
 
-                        net = fold_batch_norms(net)
+                        net = to_channels_last(fold_batch_norms(net))
                 else:
                     verify_weights(vdir, manifest)
                     if backend == "onnxruntime":

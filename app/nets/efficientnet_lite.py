@@ -66,6 +66,11 @@ class TFSamePadConv(nn.Conv2d):
             # float ceil of a symbolic size made the ONNX export of RGBD-SHG-SIDENet run for > 10 minutes)
             total = max(((size + s - 1) // s - 1) * s + k - size, 0)
             pads += [total // 2, total - total // 2]
+        if pads[0] == pads[1] and pads[2] == pads[3]:
+            # symmetric (every stride-1 layer, the 1x1 ones with none): the convolution pads by itself,
+            # without F.pad's copy of the input, which cost ~5 % of a `full` request at 1242x375
+            return F.conv2d(x, self.weight, self.bias, self.stride, (pads[2], pads[0]), self.dilation,
+                            self.groups)
         return F.conv2d(F.pad(x, pads), self.weight, self.bias, self.stride, 0, self.dilation, self.groups)
 
 

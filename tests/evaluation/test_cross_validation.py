@@ -124,14 +124,15 @@ def test_the_hole_search_differs_from_the_defaults_in_the_closing_of_the_holes_o
         assert replace(c, centre_holes=CompletionConfig().centre_holes) == CompletionConfig()
 
 
-def test_the_sgbm_search_starts_from_todays_settings():
+def test_the_sgbm_search_starts_from_todays_settings_and_varies_only_the_searched_ones():
     from dataclasses import replace
 
     from app.fusion.classical_stereo import SgbmConfig
     from app.fusion.tune_cv import sgbm_candidates
 
-    cands = list(sgbm_candidates().values())
-    assert cands[0] == SgbmConfig() and len(set(cands)) == len(cands)
-    today = SgbmConfig()
-    for c in cands:
-        assert replace(c, block_size=today.block_size, p2_per_px=today.p2_per_px) == today
+    cands = sgbm_candidates()
+    assert list(cands.values())[0] == SgbmConfig() and len(set(cands.values())) == len(cands)
+    assert cands["sgbm: block 5"] == replace(SgbmConfig(), block_size=5)
+    varied = ("block_size", "p1_per_px", "p2_per_px", "uniqueness_ratio", "lr_max_diff_px")
+    for c in cands.values():  # the range, filters and padding stay today's
+        assert replace(c, **{k: getattr(SgbmConfig(), k) for k in varied}) == SgbmConfig()

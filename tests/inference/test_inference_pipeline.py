@@ -192,31 +192,10 @@ def test_default_mode_is_auto_when_its_models_load(pipeline):
     assert pipeline.default_mode("sm") == "sm"
 
 
-def _street_pair(hw=(120, 384), zoom=2):
-    """A rendered street: a textured road whose disparity grows from 0 at its horizon (row 48, 40 % of the
-    height) toward the bottom, far structure (d = 1) above it. Returns (wide, tele, rig)."""
-    import cv2
-
-    rng = np.random.default_rng(3)
-    H, W = hw
-    h, w = H * zoom, W * zoom
-    tex = cv2.resize(rng.random((h // 3, w // 3)).astype(np.float32), (w, h), interpolation=cv2.INTER_CUBIC)
-    tex = (np.clip(tex, 0, 1) * 255).astype(np.uint8)
-    rows = np.arange(h, dtype=np.float32)[:, None] / zoom
-    disp = np.broadcast_to(np.maximum(1.0, 0.5 * (rows - 48.0)), (h, w)).astype(np.float32) * zoom
-    # the right view at tele resolution: right(x) = left(x + d)
-    mx = (np.arange(w, dtype=np.float32)[None, :] + disp).astype(np.float32)
-    my = np.broadcast_to(np.arange(h, dtype=np.float32)[:, None], (h, w)).astype(np.float32)
-    right = cv2.remap(tex, mx, my, cv2.INTER_LINEAR, borderMode=cv2.BORDER_REFLECT)
-    rig = TeleWideRig.centred(hw, zoom=float(zoom))
-    x0, y0, x1, y1 = rig.tele_rect
-    wide = cv2.resize(tex, (W, H), interpolation=cv2.INTER_AREA)
-    tele = right[y0 * zoom:y1 * zoom, x0 * zoom:x1 * zoom]
-    return np.repeat(wide[..., None], 3, -1), np.ascontiguousarray(np.repeat(tele[..., None], 3, -1)), rig
 
 
-def test_auto_answers_a_street_with_full_and_another_scene_with_prop(pipeline, request_of):
-    wide, tele, rig = _street_pair()
+def test_auto_answers_a_street_with_full_and_another_scene_with_prop(pipeline, request_of, street_pair):
+    wide, tele, rig = street_pair
     street = pipeline.run(PipelineRequest(wide, tele, rig, "auto", StereoSource.classical))
     full = pipeline.run(PipelineRequest(wide, tele, rig, "full", StereoSource.classical))
     assert street.mode == "full" and street.models == full.models
@@ -229,10 +208,10 @@ def test_auto_answers_a_street_with_full_and_another_scene_with_prop(pipeline, r
 
 
 @pytest.mark.parametrize("mode", ["auto", "full", "shg", "prop"])
-def test_stage_timings_do_not_count_one_stage_inside_another(pipeline, mode):
+def test_stage_timings_do_not_count_one_stage_inside_another(pipeline, mode, street_pair):
     """Each stage's timer holds its own work: a stage that first needs another (the street test needs SGBM,
     SHG-Fusion needs RGBD) must not time that one too, so the stages add up to at most the whole run."""
-    wide, tele, rig = _street_pair()
+    wide, tele, rig = street_pair
     result = pipeline.run(PipelineRequest(wide, tele, rig, mode, StereoSource.classical))
     stages = {k: v for k, v in result.timings_ms.items() if k != "pipeline"}
     assert "sgbm" in stages and "completion" in stages
@@ -254,19 +233,20 @@ def _store_with_floor(tiny_store, tmp_path, floor: float):
     return store
 
 
-def test_auto_answers_a_street_below_the_networks_scale_floor_with_prop(tiny_store, tmp_path):
+def test_auto_answers_a_street_below_the_networks_scale_floor_with_prop(tiny_store, tmp_path, street_pair):
     """The networks are trusted only at the disparity scales they were trained on (their manifest's
     min_scale_px, working px): a street measured below it is answered by prop, one above it by full."""
     from app.fusion.scale import measured_scale
     from app.geometry.work_grid import work_scale
 
-    wide, tele, rig = _street_pair()
+    wide, tele, rig = street_pair
     low = Pipeline(ModelRegistry.load(_store_with_floor(tiny_store, tmp_path, 1000.0)))
     centre = low.run(PipelineRequest(wide, tele, rig, "sm", StereoSource.classical))
     scale = measured_scale(centre.disparity, centre.confidence, rig) * work_scale(wide.shape[:2], 160)
     assert 0.5 < scale < 1000.0
     below = low.run(PipelineRequest(wide, tele, rig, "auto", StereoSource.classical))
-    assert below.mode == "prop" and below.models == ()
+    # no network ran; in a street the hole selector closes the FOV's holes, and the answer names it
+    assert below.mode == "prop" and below.models == (low.hole_selector.tag,)
     high = Pipeline(ModelRegistry.load(_store_with_floor(tiny_store, tmp_path, scale * 0.9)))
     assert high.run(PipelineRequest(wide, tele, rig, "auto", StereoSource.classical)).mode == "full"
     at = Pipeline(ModelRegistry.load(_store_with_floor(tiny_store, tmp_path, scale * 1.1)))

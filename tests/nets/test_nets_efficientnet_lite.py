@@ -75,6 +75,21 @@ def test_tf_same_padding_puts_the_extra_pixel_bottom_right():
     assert float(y[0, 0, -1, -1]) == 4.0
 
 
+@pytest.mark.parametrize("kernel, stride, size", [(1, 1, 13), (3, 1, 13), (5, 1, 12), (3, 2, 13), (5, 2, 12)])
+def test_tf_same_padding_equals_an_explicit_zero_pad(kernel, stride, size):
+    # symmetric padding goes to the convolution itself, asymmetric through F.pad: both are TF's SAME
+    torch.manual_seed(0)
+    conv = TFSamePadConv(2, 3, kernel, stride, bias=True)
+    x = torch.randn(1, 2, size, size + 3)
+    pads = []
+    for n in (size + 3, size):
+        total = max((-(-n // stride) - 1) * stride + kernel - n, 0)
+        pads += [total // 2, total - total // 2]
+    with torch.no_grad():
+        expected = torch.nn.functional.conv2d(torch.nn.functional.pad(x, pads), conv.weight, conv.bias, stride)
+        assert torch.allclose(conv(x), expected, atol=1e-6)
+
+
 def test_rgbd_sidenet_with_lite0_encoder_trains_and_starts_from_imagenet():
     net = build_network("rgbd-shg-sidenet", "lite-lite0")
     net.init_pretrained()

@@ -10,6 +10,7 @@ from app.fusion.completion.config import CompletionConfig
 from app.fusion.completion.fgs import fgs_fill
 from app.fusion.completion.geodesic import geodesic_fill
 from app.fusion.completion.hidden_strip import _hidden_strip
+from app.fusion.completion.hole_selector import shipped_selector
 from app.fusion.completion.holes import fill_centre_holes
 from app.fusion.completion.maps import _check_centre, _check_wide, _keep_centre
 from app.fusion.completion.rows import row_fill
@@ -51,13 +52,23 @@ def complete_surround(wide: np.ndarray, centre: np.ndarray, confidence: np.ndarr
         out = np.where(np.isfinite(planes), planes, out)
     if config.centre_holes != "method":
         # after the method, which fits its planes and seeds its fill on measured values only
-        closed, closed_conf = closed or fill_centre_holes(
-            d, c, rig, config.decay_px, background=config.centre_holes in ("background", "background_column"),
-            strip=_hidden_strip(street[1], rig, config.planes.street),
-            column_background=street[1] is not None and config.centre_holes == "background_column")
+        closed, closed_conf = closed or _closed_holes(wide, d, c, rig, config, street)
         use = ~np.isfinite(d) & np.isfinite(closed)
         out, conf = np.where(use, closed, out), np.where(use, closed_conf, conf)
     return out.astype(np.float32), conf.astype(np.float32)
+
+
+def _closed_holes(wide: np.ndarray, d: np.ndarray, c: np.ndarray, rig: TeleWideRig, config: CompletionConfig,
+                  street: tuple[np.ndarray | None, np.ndarray | None]) -> tuple[np.ndarray, np.ndarray]:
+    """:func:`fill_centre_holes` as ``config.centre_holes`` asks; 'learned' in a street then lets the
+    shipped hole selector choose each hole's neighbour."""
+    in_street = street[1] is not None
+    closed = fill_centre_holes(
+        d, c, rig, config.decay_px, background=config.centre_holes in ("background", "background_column", "learned"),
+        strip=_hidden_strip(street[1], rig, config.planes.street),
+        column_background=in_street and config.centre_holes in ("background_column", "learned"))
+    selector = shipped_selector() if in_street and config.centre_holes == "learned" else None
+    return selector.close(wide, d, c, rig, *closed, config.decay_px) if selector else closed
 
 
 def _complete_with_method(wide: np.ndarray, d: np.ndarray, c: np.ndarray, rig: TeleWideRig,

@@ -10,7 +10,7 @@ from app.fusion.completion.segments import SegmentConfig
 
 
 METHODS = ("row", "planes", "geodesic", "fgs")
-CENTRE_HOLES = ("row", "background", "background_column", "method")
+CENTRE_HOLES = ("row", "background", "background_column", "learned", "method")
 
 
 @dataclass(frozen=True)
@@ -172,7 +172,11 @@ class CompletionConfig:
             can reach far across the road and the column's neighbours bound it. 'background_column' was
             chosen in every fold of a cross-validation over KITTI's scene groups (docs/tuning.md, round
             13: the FOV's D1 6.1 -> 5.9 %); the rooms are no street and keep 'background' (there the
-            column lost).
+            column lost). 'learned' (the default) closes them as 'background_column', then in a street
+            each hole with a match left of it in its row takes the one of its four nearest matches that
+            the shipped hole selector chooses (:mod:`app.fusion.completion.hole_selector`; KITTI's FOV
+            D1 5.63 -> 5.37 % in 5-fold cross-validation over scene groups, better in every fold;
+            docs/tuning.md, round 14); without a shipped selector it is 'background_column'.
         segments: outside a street, each region of the wide image measured inside the FOV continues as its
             own plane (:mod:`app.fusion.completion.segments`) over the method's fill.
     """
@@ -183,7 +187,7 @@ class CompletionConfig:
     fgs: FgsFillConfig = field(default_factory=FgsFillConfig)
     decay_px: float = 50.0
     plane_confidence: float = 0.1
-    centre_holes: str = "background_column"
+    centre_holes: str = "learned"
     # chosen by cross-validation over scene groups (python -m app tune cv --search completion, docs/tuning.md)
     segments: SegmentConfig = field(default_factory=lambda: SegmentConfig(enabled=True, k=100.0, min_fraction=0.02,
                                                                           clip=1.2))

@@ -12,12 +12,15 @@ def _row_neighbours(valid: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarr
     """Columns of the nearest valid pixel left and right of each pixel in its row (-1 where there is none)
     and their distances (inf where there is none)."""
     h, w = valid.shape
-    cols = np.broadcast_to(np.arange(w), (h, w))
-    left = np.maximum.accumulate(np.where(valid, cols, -1), axis=1)
-    right = np.minimum.accumulate(np.where(valid, cols, w)[:, ::-1], axis=1)[:, ::-1]
-    dist_l = np.where(left >= 0, cols - left, np.inf)
-    dist_r = np.where(right < w, right - cols, np.inf)
-    return left, np.where(right < w, right, -1), dist_l, dist_r
+    # int32 columns and float32 distances (exact for any image width): half the memory traffic of the
+    # default int64/float64, and this runs several times per request over the tele FOV
+    cols = np.broadcast_to(np.arange(w, dtype=np.int32), (h, w))
+    left = np.maximum.accumulate(np.where(valid, cols, np.int32(-1)), axis=1)
+    right = np.minimum.accumulate(np.where(valid, cols, np.int32(w))[:, ::-1], axis=1)[:, ::-1]
+    inf = np.float32(np.inf)
+    dist_l = np.where(left >= 0, (cols - left).astype(np.float32), inf)
+    dist_r = np.where(right < w, (right - cols).astype(np.float32), inf)
+    return left, np.where(right < w, right, np.int32(-1)), dist_l, dist_r
 
 
 def _nearest_in_rows(valid: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
