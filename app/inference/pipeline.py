@@ -276,21 +276,23 @@ class _Run:
     def _closed(self, config: CompletionConfig) -> MapEstimate:
         """The centre with the FOV's holes closed as ``config`` closes them (:func:`fill_centre_holes`),
         memoised per hole settings: the networks' prior may close them by the row alone (their manifests'
-        settings), the pipeline's own settings by the row and the column and then the hole selector, each
-        computed from the one before (:func:`close_by_column`, :meth:`HoleSelector.close`)."""
+        settings), the pipeline's own by the row and then the hole selector (or the column), the second
+        computed from the first (:meth:`HoleSelector.close`, :func:`close_by_column`)."""
         key = (config.decay_px, config.centre_holes, config.planes)
         if key not in self._closings:
             d, c = self.centre.disparity, self.centre.confidence  # outside the timer: the stereo has its own
             parts = self._street_parts_for(config.planes)
             selector = self.p.hole_selector
-            if config.centre_holes == "learned":
+            if config.centre_holes == "learned" and parts[1] is not None and selector is not None:
+                # the selector replaces every hole the column would bound, so it starts from the rows alone
+                rows = self._closed(replace(config, centre_holes="background"))
+                closed = self._timed("completion", lambda: selector.close(
+                    self.req.wide, d, c, self.rig, rows.disparity, rows.confidence, config.decay_px))
+                if selector.tag not in self.models_used:  # a fitted model ran: the answer says so
+                    self.models_used.append(selector.tag)
+            elif config.centre_holes == "learned":  # no street, or no selector: the fixed closing
                 fixed = self._closed(replace(config, centre_holes="background_column"))
                 closed = (fixed.disparity, fixed.confidence)
-                if parts[1] is not None and selector is not None:
-                    closed = self._timed("completion", lambda: selector.close(
-                        self.req.wide, d, c, self.rig, *closed, config.decay_px))
-                    if selector.tag not in self.models_used:  # a fitted model ran: the answer says so
-                        self.models_used.append(selector.tag)
             elif config.centre_holes == "background_column":
                 rows = self._closed(replace(config, centre_holes="background"))
                 closed = (self._timed("completion", lambda: close_by_column(

@@ -61,13 +61,14 @@ def complete_surround(wide: np.ndarray, centre: np.ndarray, confidence: np.ndarr
 def _closed_holes(wide: np.ndarray, d: np.ndarray, c: np.ndarray, rig: TeleWideRig, config: CompletionConfig,
                   street: tuple[np.ndarray | None, np.ndarray | None]) -> tuple[np.ndarray, np.ndarray]:
     """:func:`fill_centre_holes` as ``config.centre_holes`` asks; 'learned' in a street then lets the
-    shipped hole selector choose each hole's neighbour."""
+    shipped hole selector choose each hole's neighbour (every hole the column would bound: without a
+    shipped selector, the column bounds them)."""
     in_street = street[1] is not None
+    selector = shipped_selector() if in_street and config.centre_holes == "learned" else None
     closed = fill_centre_holes(
         d, c, rig, config.decay_px, background=config.centre_holes in ("background", "background_column", "learned"),
         strip=_hidden_strip(street[1], rig, config.planes.street),
-        column_background=in_street and config.centre_holes in ("background_column", "learned"))
-    selector = shipped_selector() if in_street and config.centre_holes == "learned" else None
+        column_background=in_street and selector is None and config.centre_holes in ("background_column", "learned"))
     return selector.close(wide, d, c, rig, *closed, config.decay_px) if selector else closed
 
 

@@ -108,3 +108,26 @@ def test_the_pipeline_uses_it_in_a_street_and_names_it(street_pair):
     # it changes the FOV's holes only
     differs = ~np.isclose(a.disparity, b.disparity, equal_nan=True)
     assert not (differs & ~rig.tele_mask()).any()
+
+
+def test_the_pipeline_and_the_completion_close_a_street_alike(street_pair):
+    """complete_surround's own closing (a caller without the pipeline, e.g. the training cache) and the
+    pipeline's memoised one give the same FOV; without a selector the pipeline closes as the column does."""
+    from dataclasses import replace
+
+    from app.fusion.classical_stereo import classical_stereo
+    from app.fusion.completion import CompletionConfig, complete_surround
+    from app.inference.modes import StereoSource
+    from app.inference.pipeline import Pipeline, PipelineRequest
+    from app.inference.registry import ModelRegistry
+
+    wide, tele, rig = street_pair
+    request = PipelineRequest(wide, tele, rig, "prop", StereoSource.classical)
+    prop = Pipeline(ModelRegistry.empty()).run(request)
+    column = Pipeline(ModelRegistry.empty(), surround=replace(CompletionConfig(), centre_holes="background_column"))
+    unselected = Pipeline(ModelRegistry.empty(), hole_selector=None).run(request)
+    np.testing.assert_array_equal(unselected.disparity, column.run(request).disparity)
+    centre, conf = classical_stereo(wide, tele, rig)
+    own, _ = complete_surround(wide, centre, conf, rig)
+    fov = rig.tele_mask()
+    np.testing.assert_allclose(own[fov], prop.disparity[fov], atol=1e-5)
