@@ -36,6 +36,12 @@ def tiny_store(tmp_path_factory: pytest.TempPathFactory) -> Path:
                                  input_multiple=int(config["input_multiple"])),
                    training={"data": "none: random initialisation, TEST ONLY"},
                    notes="Written by tests/conftest.py for the test session; random weights, never shipped.")
+    # the shipped hole selector (fitted, not random), so a street closes its holes as the service's does
+    import shutil
+
+    from app.fusion.completion.hole_selector import REPO_STORE, SELECTOR_DIR
+
+    shutil.copytree(REPO_STORE / SELECTOR_DIR, store / SELECTOR_DIR)
     return store
 
 

@@ -62,6 +62,6 @@ def add_tune(sub: argparse._SubParsersAction) -> None:
                         "selector (cross-validated) and write the shipped one")
     p.add_argument("--out", type=Path, default=None,
                    help="cv: the per-scene scores (JSON lines; a rerun resumes), default runs/cv/SEARCH.jsonl; "
-                        "for hole-selector the store folder it writes into (default model_store/classical)")
+                        "for hole-selector the model store it writes into (default model_store)")
     p.add_argument("--store", type=Path, default=Path("model_store"), help="cv --search modes: the model store")
     p.set_defaults(func=cmd_tune)

@@ -12,7 +12,7 @@ candidates and which of them are right against the ground truth. Then:
 * the 31 validation frames (the ones the networks did not train on, where ``auto`` is scored), closed by
   weights fitted on the train split only;
 * the shipped selector: those train-split weights, written with a manifest to
-  ``model_store/classical/hole-selector/<version>`` (``--out`` names another store folder).
+  ``model_store/classical/hole-selector/<version>`` (``--out`` names another model store).
 """
 
 from __future__ import annotations
@@ -128,7 +128,7 @@ def fit_and_report(root: str | Path, store: Path | None = None) -> str:
                     "val_fov_d1_hole_selector": round(val_after, 3)},
         "data_terms": "KITTI: CC BY-NC-SA 3.0, non-commercial (the weights were fitted on KITTI frames)",
     }
-    folder = (store or hs.SHIPPED.parent) / "hole-selector" / VERSION
+    folder = (store or hs.REPO_STORE) / hs.SELECTOR_DIR / VERSION
     path = hs.save_selector(folder, weights, manifest)
     lines.append(f"wrote {path}; weights: " + ", ".join(f"{n} {w:+.2f}" for n, w in zip(hs.FEATURES, weights)))
     return "\n".join(lines) + "\n"

@@ -205,7 +205,9 @@ def search_modes(root: str | Path, out: str | Path, store: Path) -> str:
                         "street: full, else rgbd_ds": gate(None, "rgbd_ds")}
     if floor is not None:
         candidates[f"street at >= {floor:g} working px: full (auto)"] = gate(floor)
-    return report(held_out, candidates)
+    # the rule rows read the scene's features, which differ slightly from what the pipeline measures:
+    # the pipeline's own auto is shown beside them
+    return report(held_out, candidates, {"auto, as the pipeline answered": "auto"})
 
 
 def _is_street(pipeline, s) -> bool:
@@ -217,10 +219,12 @@ def _is_street(pipeline, s) -> bool:
     return street_scene(centre, conf, s.rig, pipeline.surround.planes)
 
 
-def report(scores: list[SceneScore], candidates: dict) -> str:
-    """The per-candidate table and the nested selection's choice and held-out figures."""
+def report(scores: list[SceneScore], candidates: dict, shown: dict | None = None) -> str:
+    """The per-candidate table and the nested selection's choice and held-out figures; ``shown``: rows to
+    print above them that the selection does not choose among (what the pipeline itself answered)."""
     fold_of = assign_folds(scores)
-    rows = {n: fold_summary(apply_rule(scores, rule, n), fold_of) for n, rule in candidates.items()}
+    rows = {n: fold_summary(apply_rule(scores, rule, n), fold_of) for n, rule in (shown or {}).items()}
+    rows |= {n: fold_summary(apply_rule(scores, rule, n), fold_of) for n, rule in candidates.items()}
     picked = nested_selection(scores, candidates, fold_of)
     rows["nested choice (held-out folds)"] = picked["summary"]
     return format_summary_table(rows) + "\n\nchosen per fold: " + ", ".join(picked["chosen"]) + "\n"

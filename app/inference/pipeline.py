@@ -99,10 +99,11 @@ class Pipeline(ModeAvailability):
                  surround: CompletionConfig | None = None, seam: SeamConfig | None = None,
                  preferred_stereo: StereoSource | str = StereoSource.classical,
                  upsample: UpsampleConfig | None = None, hole_selector: HoleSelector | None | str = "shipped") -> None:
-        """``hole_selector``: what closes a street's FOV holes under ``centre_holes='learned'``; "shipped"
-        (:func:`shipped_selector`) or None for the fixed closing."""
+        """``hole_selector``: what closes a street's FOV holes under ``centre_holes='learned'``; "shipped":
+        the one in the registry's model store (:func:`shipped_selector`; the repository's for an empty
+        registry), or None for the fixed closing."""
         super().__init__(registry, preferred_stereo)
-        self.hole_selector = shipped_selector() if hole_selector == "shipped" else hole_selector
+        self.hole_selector = shipped_selector(registry.store) if hole_selector == "shipped" else hole_selector
         self.classical = classical or SgbmConfig()
         self.surround = surround or CompletionConfig()
         self.seam = seam or SeamConfig()

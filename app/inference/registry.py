@@ -50,7 +50,8 @@ class ModelRegistry:
     """Loaded predictors by model name, plus a card for every model found (loaded or not)."""
 
     def __init__(self, predictors: dict[str, Predictor], cards: list[ModelCard],
-                 pending_onnx: dict[str, Any] | None = None) -> None:
+                 pending_onnx: dict[str, Any] | None = None, store: Path | None = None) -> None:
+        self.store = store  # the folder it was loaded from (None for an empty registry)
         self._predictors = predictors
         self._cards = cards
         # catalogue cards whose ONNX files a worker is still exporting: name -> find_bundle's arguments
@@ -110,7 +111,7 @@ class ModelRegistry:
                 predictors[name] = Predictor(net, manifest)
             cards.append(ModelCard(name, manifest.version, manifest.architecture, manifest.profile,
                                    manifest.sha256, True, manifest.metrics, backend=backend, onnx=onnx))
-        return cls(predictors, cards, pending)
+        return cls(predictors, cards, pending, store)
 
     @classmethod
     def empty(cls) -> ModelRegistry:

@@ -15,7 +15,7 @@ ratios, so a scene at k times the disparity gets the same choices and an answer 
 
 The weights are fitted (:func:`fit_weights`) on the KITTI train split's holes with ground truth, to put
 the probability on the neighbours that are right by D1; they ship in ``model_store/classical/hole-selector``
-with a manifest (training data and its terms, the cross-validated figures; docs/tuning.md, round 14).
+(a folder the networks' loader does not read: its versions sit one level deeper) with a manifest (training data and its terms, the cross-validated figures; docs/tuning.md, round 14).
 Holes left of every match in their row (the strip the tele does not see) and rows without a match keep
 what the fixed closing gave them.
 """
@@ -48,7 +48,8 @@ FEATURES = (tuple(f"is {d}" for d in DIRECTIONS)
 BLUR_PX = 1.0
 # a neighbour counts as the farthest (nearest) within this fraction of the farthest's (nearest's) disparity
 TIE = 0.03
-SHIPPED = Path(__file__).resolve().parents[3] / "model_store" / "classical" / "hole-selector"
+REPO_STORE = Path(__file__).resolve().parents[3] / "model_store"
+SELECTOR_DIR = Path("classical") / "hole-selector"  # inside a model store; the networks' loader skips it
 
 
 @dataclass(frozen=True)
@@ -199,7 +200,38 @@ def save_selector(folder: Path, weights: np.ndarray, manifest: dict) -> Path:
     (folder / WEIGHTS_FILE).write_text(text)
     record = dict(manifest, sha256=hashlib.sha256(text.encode()).hexdigest(), weights_file=WEIGHTS_FILE)
     (folder / "manifest.json").write_text(json.dumps(record, indent=2) + "\n")
+    (folder / "MODEL_CARD.md").write_text(_card(record, weights))
     return folder / "manifest.json"
+
+
+def _card(record: dict, weights: np.ndarray) -> str:
+    """The model card beside the manifest: what it is, what it was fitted on, what it measures."""
+    metrics = "\n".join(f"- `{k}`: {v}" for k, v in record["metrics"].items())
+    table = "\n".join(f"| {name} | {w:+.3f} |" for name, w in zip(FEATURES, weights))
+    return f"""# {record['name']} {record['version']}
+
+{record['architecture']}. In a street, each hole of SGBM's matches inside the tele FOV that has a match left of
+it in its row takes the value of the one of its four nearest matches (left, right, above, below) that scores
+highest; the FOV's other holes keep the fixed closing. No network: {len(FEATURES)} weights.
+
+- Fitted on: {record['training']['data']} (the names are in `manifest.json`).
+- How: {record['training']['steps']}; reproduce with `{record['training']['command']}`.
+- Terms of the data it was fitted on: {record['data_terms']}.
+- sha256 of `{record['weights_file']}`: `{record['sha256']}`.
+
+Measured (FOV D1 %, KITTI street frames; `cv_*`: per fold of a 5-fold cross-validation over scene groups,
+fitted on the other four; `val_*`: the validation split, fitted on the train split):
+
+{metrics}
+
+Falls short: it only chooses among measured neighbours, so a hole whose four neighbours are all wrong stays
+wrong (0.55 of the 2.17 FOV points of the validation frames' holes); it was fitted on KITTI streets only and
+runs only where the street test passes.
+
+| feature | weight |
+|---|---|
+{table}
+"""
 
 
 def load_selector(folder: Path) -> HoleSelector:
@@ -220,14 +252,20 @@ def load_selector(folder: Path) -> HoleSelector:
     return HoleSelector(np.asarray(record["weights"], np.float32), f"{manifest['name']}@{manifest['version']}")
 
 
-@lru_cache(maxsize=1)
-def shipped_selector() -> HoleSelector | None:
-    """The newest version in ``model_store/classical/hole-selector``, or None (logged) when there is none
-    or it fails its checks: the holes then keep the fixed closing (``centre_holes='background_column'``)."""
-    versions = sorted((p for p in SHIPPED.glob("*") if (p / "manifest.json").is_file()),
+def shipped_selector(store: Path | str | None = None) -> HoleSelector | None:
+    """The newest version in a model store's ``classical/hole-selector`` folder (the repository's
+    ``model_store`` when ``store`` is None), or None (logged) when there is none or it fails its checks: a
+    street's FOV holes then keep the fixed closing (``centre_holes='background_column'``). A deployment
+    that must not use weights fitted on KITTI removes that folder from its store."""
+    return _newest(REPO_STORE / SELECTOR_DIR if store is None else Path(store) / SELECTOR_DIR)
+
+
+@lru_cache(maxsize=8)
+def _newest(folder: Path) -> HoleSelector | None:
+    versions = sorted((p for p in folder.glob("*") if (p / "manifest.json").is_file()),
                       key=lambda p: tuple(int(x) for x in p.name.split(".") if x.isdigit()))
     if not versions:
-        log.warning("no hole selector in %s: a street's FOV holes take the fixed closing", SHIPPED)
+        log.warning("no hole selector in %s: a street's FOV holes take the fixed closing", folder)
         return None
     try:
         return load_selector(versions[-1])

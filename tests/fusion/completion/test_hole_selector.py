@@ -82,11 +82,12 @@ def test_fitting_learns_to_follow_the_colour():
 def test_the_shipped_selector_loads_and_a_changed_file_is_refused(tmp_path):
     shipped = hs.shipped_selector()
     assert shipped is not None and shipped.tag.startswith("hole-selector@")
-    manifest = json.loads(sorted(hs.SHIPPED.glob("*/manifest.json"))[-1].read_text())
+    newest = sorted((hs.REPO_STORE / hs.SELECTOR_DIR).glob("*/manifest.json"))[-1]
+    manifest = json.loads(newest.read_text())
     assert manifest["data_terms"].startswith("KITTI") and manifest["training"]["scenes"]
     assert len(manifest["metrics"]["cv_fov_d1_hole_selector"]) == 5
     copy = tmp_path / "0.1.0"
-    shutil.copytree(sorted(hs.SHIPPED.glob("*/manifest.json"))[-1].parent, copy)
+    shutil.copytree(newest.parent, copy)
     weights = json.loads((copy / hs.WEIGHTS_FILE).read_text())
     weights["weights"][0] += 1.0
     (copy / hs.WEIGHTS_FILE).write_text(json.dumps(weights))
@@ -131,3 +132,22 @@ def test_the_pipeline_and_the_completion_close_a_street_alike(street_pair):
     own, _ = complete_surround(wide, centre, conf, rig)
     fov = rig.tele_mask()
     np.testing.assert_allclose(own[fov], prop.disparity[fov], atol=1e-5)
+
+
+def test_a_store_without_the_selector_closes_by_the_column_and_says_nothing_ran(tiny_store, tmp_path, street_pair):
+    """A deployment that removes classical/hole-selector from its store (e.g. to avoid KITTI's terms) gets
+    round 13's fixed closing; the networks' loader never reads that folder."""
+    from app.inference.modes import StereoSource
+    from app.inference.pipeline import Pipeline, PipelineRequest
+    from app.inference.registry import ModelRegistry
+
+    store = tmp_path / "store"
+    shutil.copytree(tiny_store, store)
+    shutil.rmtree(store / hs.SELECTOR_DIR)
+    wide, tele, rig = street_pair
+    request = PipelineRequest(wide, tele, rig, "prop", StereoSource.classical)
+    with_it = Pipeline(ModelRegistry.load(tiny_store))
+    without = Pipeline(ModelRegistry.load(store))
+    assert with_it.hole_selector is not None and without.hole_selector is None
+    assert without.run(request).models == () and with_it.run(request).models == (with_it.hole_selector.tag,)
+    assert {c.name for c in ModelRegistry.load(tiny_store).cards()} == {c.name for c in ModelRegistry.load(store).cards()}
