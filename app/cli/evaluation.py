@@ -42,6 +42,9 @@ def add_evaluate(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--json", type=Path, default=None, help="also write the table as JSON here")
     p.add_argument("--markdown", type=Path, default=None,
                    help="also write the tables, one per dataset as the paper lays them out, as markdown here")
+    p.add_argument("--cv-scores", type=Path, default=None,
+                   help="--markdown: also the cross-validated figures per kind, from the per-scene scores of "
+                        "`python -m app tune cv --search modes --out FILE` (docs/cross_validation.md)")
     p.add_argument("--write-cards", action="store_true",
                    help="record the measured rows in the model cards of model_store/ (manifest metrics)")
     _add_backend_args(p)

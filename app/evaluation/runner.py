@@ -156,9 +156,10 @@ def paper_findings(rows: list[dict], stereo: str = "learned") -> list[str]:
     ]
 
 
-def format_report(rows: list[dict], command: str) -> str:
+def format_report(rows: list[dict], command: str, cross_validated: str | None = None) -> str:
     """The tables as the paper lays out its Tables I-VI: one table per dataset, one row per method, D1 and
-    EPE over all pixels, the centre (tele FOV) and the surround, with the command that measured them."""
+    EPE over all pixels, the centre (tele FOV) and the surround, with the command that measured them; and
+    ``cross_validated``, the modes search's report, first when given."""
     parts = ["# Evaluation", "", "Written by `python -m app evaluate`; reproduce with", "", "```bash", command, "```", "",
              "D1: % of labelled pixels with |d - gt| > 3 px and > 5 % of gt (a pixel without an estimate is wrong); "
              "EPE in wide pixels. cen = tele FOV, sur = the rest of the wide image. `mode/stereo` rows are fusion "
@@ -166,6 +167,13 @@ def format_report(rows: list[dict], command: str) -> str:
              "These tables measure one fixed split. The choices (the completion's settings, the default mode, "
              "`auto`'s rule) are made by cross-validation over scene groups, per kind: "
              "[cross_validation.md](cross_validation.md) (`python -m app tune cv`).", ""]
+    if cross_validated:
+        parts += ["## Cross-validated, per kind (every real pair; the networks' modes on the scenes they did "
+                  "not train on)", "",
+                  "D1-all % (cen / sur), then the mean ± spread of the per-fold figures (KITTI 5 folds, rooms 5, "
+                  "ETH3D 4, over physical scene groups); the rule rows are `auto`'s candidates, chosen by a "
+                  "nested selection. The figures before each change are in cross_validation.md.", "",
+                  cross_validated.strip(), ""]
     for dataset in dict.fromkeys(r["dataset"] for r in rows):
         mine = [r for r in rows if r["dataset"] == dataset]
         parts += [f"## {dataset} ({mine[0]['samples']} samples)", "", format_table(mine), ""]
@@ -211,7 +219,12 @@ def evaluate_cli(args) -> int:
     if args.json:
         args.json.write_text(json.dumps(rows, indent=2) + "\n")
     if args.markdown:
-        args.markdown.write_text(format_report(rows, command))
+        cross_validated = None
+        if getattr(args, "cv_scores", None):
+            from app.fusion.tune_cv import modes_report
+
+            cross_validated = modes_report(args.cv_scores, args.store)
+        args.markdown.write_text(format_report(rows, command, cross_validated))
     if args.write_cards:
         write_cards(rows, args.store, command)
     return 0

@@ -175,8 +175,6 @@ def search_modes(root: str | Path, out: str | Path, store: Path) -> str:
 
     registry = ModelRegistry.load(store)
     pipeline = Pipeline(registry)
-    trained = set(registry.get(RGBD_SIDENET).manifest.training.get("scenes", []))
-    floor = registry.get(RGBD_SIDENET).manifest.preprocessing.min_scale_px
     work_width = registry.get(RGBD_SIDENET).manifest.preprocessing.work_width
     # rgbd_ds: RGBD-SHG-SIDENet alone with the decision selection, the mode a network trained on every kind
     # could answer every kind with (full also fuses SHG-Fusion, trained on streets)
@@ -191,8 +189,22 @@ def search_modes(root: str | Path, out: str | Path, store: Path) -> str:
         return maps, {"street": float(_is_street(pipeline, s)), "fov_scale_px": scale,
                       "work_scale_px": scale * work_width / s.wide.shape[1]}
 
-    scores = score_real(root, out, modes + ["rowfill"], answer)
-    held_out = [s for s in scores if s.scene not in trained]
+    score_real(root, out, modes + ["rowfill"], answer)
+    return modes_report(out, store)
+
+
+def modes_report(scores_path: str | Path, store: Path) -> str:
+    """The modes search's report from its per-scene scores (``--out`` of ``--search modes``): the answers
+    and ``auto``'s rule candidates on the scenes the store's networks did not train on, with the nested
+    selection; what ``python -m app evaluate --cv-scores`` prints into docs/evaluation.md too."""
+    from app.inference.model_store import latest_versions, read_manifest
+    from app.inference.modes import AUTO_STREET_MODE, RGBD_SIDENET
+
+    manifest = read_manifest(latest_versions(Path(store))[RGBD_SIDENET])
+    trained = set(manifest.training.get("scenes", []))
+    floor = manifest.preprocessing.min_scale_px
+    names = {"prop", "rgbd_ds", AUTO_STREET_MODE, "auto", "rowfill"}
+    held_out = [s for s in load_scores(scores_path) if s.method in names and s.scene not in trained]
 
     def gate(min_scale: float | None, other: str = "prop"):
         def rule(s: SceneScore) -> str:

@@ -136,3 +136,28 @@ def test_the_sgbm_search_starts_from_todays_settings_and_varies_only_the_searche
     varied = ("block_size", "p1_per_px", "p2_per_px", "uniqueness_ratio", "lr_max_diff_px")
     for c in cands.values():  # the range, filters and padding stay today's
         assert replace(c, **{k: getattr(SgbmConfig(), k) for k in varied}) == SgbmConfig()
+
+
+def test_the_modes_report_shows_the_pipelines_auto_and_goes_into_the_evaluation_markdown(tmp_path, tiny_store):
+    from app.evaluation.runner import format_report
+    from app.fusion.tune_cv import modes_report
+
+    scores = []
+    for kind, scene, group in _scenes():
+        street = kind == "kitti"
+        feats = {"street": float(street), "work_scale_px": 8.0, "fov_scale_px": 20.0}
+        # auto as the pipeline answered it: full in a street (20 wrong of 100), prop elsewhere (30)
+        for method, d1 in (("prop", 30), ("full", 20 if street else 60), ("rgbd_ds", 25 if street else 55),
+                           ("rowfill", 50), ("auto", 20 if street else 30)):
+            scores.append(_score(scene, kind, group, method, d1, features=feats))
+    path = tmp_path / "modes.jsonl"
+    save_scores(scores, path)
+    text = modes_report(path, tiny_store)
+    rows = {line.split(" | ")[0].strip("| "): line for line in text.splitlines() if line.startswith("| ")}
+    assert rows["auto, as the pipeline answered"].split(" | ")[1].startswith("20.0")  # KITTI
+    assert rows["auto, as the pipeline answered"].split(" | ")[2].startswith("30.0")  # rooms: prop
+    # the tiny store's networks record no scale floor: the rule without one matches the pipeline's auto
+    assert rows["street: full (no scale floor)"].split(" | ")[1:4] == rows["auto, as the pipeline answered"].split(" | ")[1:4]
+    assert "chosen per fold: street: full (no scale floor)" in text
+    markdown = format_report([], "python -m app evaluate ...", text)
+    assert "## Cross-validated, per kind" in markdown and "auto, as the pipeline answered" in markdown
