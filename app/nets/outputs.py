@@ -30,3 +30,9 @@ class MTOutput:
 
     sm: NetOutput | None
     side: NetOutput | None
+
+
+def estimates(out: NetOutput | MTOutput) -> list[NetOutput | None]:
+    """The estimates of a network's output, in a fixed order (MT-TW-SMNet's branches, sm then side; any
+    other network's one estimate), so two outputs of the same network can be compared estimate by estimate."""
+    return [out.sm, out.side] if isinstance(out, MTOutput) else [out]

@@ -19,13 +19,13 @@ import pytest
 import torch
 
 from app.evaluation.metrics import evaluate_map
-from app.inference.engines import OnnxMTTWSMNet
 from app.inference.model_store import latest_versions
 from app.inference.modes import MT_TW_SMNET, RGBD_SIDENET, SHG_FUSION
 from app.inference.onnx_export import TOLERANCE_PX, check_inputs, size_limits
 from app.inference.onnx_files import FORMAT, OPSET, find_bundle, read_bundle, sha256_file, shipped_dir
 from app.inference.pipeline import Pipeline, PipelineRequest
 from app.inference.registry import ModelRegistry
+from app.nets.outputs import estimates
 from app.training.datasets import motorcycle_sample
 
 STORE = Path(__file__).resolve().parents[2] / "model_store"
@@ -93,9 +93,7 @@ def test_every_network_matches_pytorch_on_the_tensors_the_pipeline_feeds_it(comp
         for args, kwargs in recorders[name].calls:
             with torch.inference_mode():
                 ref, got = recorders[name].net(*args, **kwargs), engine(*args, **kwargs)
-            pairs = ([(ref.sm, got.sm), (ref.side, got.side)] if isinstance(engine, OnnxMTTWSMNet)
-                     else [(ref, got)])
-            for r, g in pairs:
+            for r, g in zip(estimates(ref), estimates(got), strict=True):
                 assert (r is None) == (g is None)
                 if r is None:
                     continue

@@ -1,4 +1,5 @@
-"""Batch norms folded into their convolutions (app/nets/folding.py): the same answers, no batch norm left
+"""Networks prepared for serving: batch norms folded into their convolutions (app/nets/folding.py) and the
+convolutions' weights channels-last (app/nets/memory_layout.py) give the same answers, no batch norm is left
 after a convolution, and the service's torch networks come folded."""
 
 from __future__ import annotations
@@ -12,7 +13,9 @@ from torch import nn
 
 from app.nets import NETWORKS, build_network
 from app.nets.examples import example_inputs
+from app.nets.outputs import estimates
 from app.nets.folding import fold_batch_norms
+from app.nets.memory_layout import to_channels_last
 
 STORE = Path(__file__).resolve().parents[2] / "model_store"
 
@@ -40,21 +43,27 @@ def _with_trained_statistics(net: nn.Module) -> nn.Module:
     return net.eval()
 
 
+def _served(net: nn.Module) -> nn.Module:
+    """What the service's torch backend does to a loaded network (app/inference/registry.py)."""
+    return to_channels_last(fold_batch_norms(net))
+
+
+@pytest.mark.parametrize("transform", [fold_batch_norms, to_channels_last, _served])
 @pytest.mark.parametrize("name", sorted(NETWORKS))
-def test_folded_network_gives_the_same_answer(name):
+def test_a_network_prepared_for_serving_gives_the_same_answer(name, transform):
     torch.manual_seed(0)
     net = _with_trained_statistics(build_network(name, "tiny"))
     inputs = example_inputs(net, batch=1, hw=(64, 128), seed=3)
-    folded = fold_batch_norms(copy.deepcopy(net))
-    assert _norms_after_convs(net) > 0 and _norms_after_convs(folded) == 0
+    served = transform(copy.deepcopy(net))
+    if transform is not to_channels_last:
+        assert _norms_after_convs(net) > 0 and _norms_after_convs(served) == 0
     with torch.inference_mode():
-        ref, out = net(**inputs), folded(**inputs)
-    pairs = [(ref.sm, out.sm), (ref.side, out.side)] if hasattr(ref, "sm") else [(ref, out)]
-    for a, b in pairs:
-        if a is None:
-            continue
-        assert torch.allclose(a.disparity, b.disparity, rtol=1e-4, atol=1e-3)
-        assert torch.allclose(a.confidence, b.confidence, atol=1e-3)
+        ref, out = net(**inputs), served(**inputs)
+    for a, b in zip(estimates(ref), estimates(out), strict=True):
+        assert (a is None) == (b is None)
+        if a is not None:
+            assert torch.allclose(a.disparity, b.disparity, rtol=1e-4, atol=1e-3)
+            assert torch.allclose(a.confidence, b.confidence, atol=1e-3)
 
 
 def test_folding_refuses_a_network_in_training_mode():

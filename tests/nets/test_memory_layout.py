@@ -1,5 +1,5 @@
-"""Channels-last convolution weights for serving (app/nets/memory_layout.py): the same answers, every 2D
-convolution's weight channels-last, 3D ones untouched, and the service's torch networks come that way."""
+"""Channels-last convolution weights for serving (app/nets/memory_layout.py): every 2D convolution's weight
+channels-last, 3D ones untouched, and the service's torch networks come that way."""
 
 from __future__ import annotations
 
@@ -11,7 +11,6 @@ import torch
 from torch import nn
 
 from app.nets import NETWORKS, build_network
-from app.nets.examples import example_inputs
 from app.nets.memory_layout import to_channels_last
 
 STORE = Path(__file__).resolve().parents[2] / "model_store"
@@ -28,22 +27,12 @@ def _layouts(net: nn.Module) -> tuple[int, int, int]:
 
 
 @pytest.mark.parametrize("name", sorted(NETWORKS))
-def test_channels_last_network_gives_the_same_answer(name):
-    torch.manual_seed(0)
+def test_every_2d_convolution_goes_channels_last_and_3d_ones_stay(name):
+    # that the answers stay the same is tests/nets/test_folding.py's, for every serving transform
     net = build_network(name, "tiny").eval()
-    inputs = example_inputs(net, batch=1, hw=(64, 128), seed=3)
     assert _layouts(net)[1] > 0  # built in the default order
-    moved = to_channels_last(copy.deepcopy(net))
-    last, other, last3d = _layouts(moved)
+    last, other, last3d = _layouts(to_channels_last(copy.deepcopy(net)))
     assert last > 0 and other == 0 and last3d == 0
-    with torch.inference_mode():
-        ref, out = net(**inputs), moved(**inputs)
-    pairs = [(ref.sm, out.sm), (ref.side, out.side)] if hasattr(ref, "sm") else [(ref, out)]
-    for a, b in pairs:
-        if a is None:
-            continue
-        assert torch.allclose(a.disparity, b.disparity, rtol=1e-4, atol=1e-3)
-        assert torch.allclose(a.confidence, b.confidence, atol=1e-3)
 
 
 def test_the_service_loads_its_torch_networks_channels_last():
