@@ -6,12 +6,15 @@ classical products, which the training cache never did.
 """
 
 
+import shutil
+
 import numpy as np
 import pytest
 import torch
 
 from app.dataclass_io import config_to_dict
 from app.fusion.completion import CompletionConfig
+from app.fusion.completion.hole_selector import REPO_STORE, SELECTOR_DIR
 from app.inference.model_store import Preprocessing, save_model
 from app.inference.pipeline import Pipeline, PipelineRequest
 from app.inference.registry import ModelRegistry
@@ -49,6 +52,8 @@ def test_the_rgbd_network_sees_in_training_what_it_sees_in_the_pipeline(tmp_path
     save_model(tmp_path, "rgbd-shg-sidenet", "0.0.0-test", net, "rgbd-shg-sidenet", "tiny", cfg,
                Preprocessing(WORK_WIDTH, int(cfg["maxdisp"]), int(cfg["input_multiple"]),
                              prior_completion=config_to_dict(CompletionConfig())))
+    # a store as the service's: the networks and the hole selector the prepared completion closed with
+    shutil.copytree(REPO_STORE / SELECTOR_DIR, tmp_path / SELECTOR_DIR)
     pipeline = Pipeline(ModelRegistry.load(tmp_path))
     seen = {}
     served = pipeline.registry.get("rgbd-shg-sidenet").net
