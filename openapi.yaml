@@ -942,9 +942,11 @@ components:
           enum:
           - torch
           - onnxruntime
+          - numpy
           title: Backend
-          description: 'What runs the network in the workers (TW_BACKEND): the PyTorch module, or its ONNX graphs
-            in ONNX Runtime.'
+          description: 'What runs the model in the workers: for a network TW_BACKEND''s, the PyTorch module or its
+            ONNX graphs in ONNX Runtime; numpy for a fitted part of the classical pipeline (profile classical: the
+            hole selector).'
           default: torch
         onnx:
           additionalProperties:

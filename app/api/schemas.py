@@ -95,9 +95,10 @@ class ModelOut(BaseModel):
     loaded: bool
     metrics: dict[str, Any]
     error: str | None = Field(None, description="Why the model was not loaded; null when loaded.")
-    backend: Literal["torch", "onnxruntime"] = Field(
-        "torch", description="What runs the network in the workers (TW_BACKEND): the PyTorch module, or its ONNX "
-                             "graphs in ONNX Runtime.")
+    backend: Literal["torch", "onnxruntime", "numpy"] = Field(
+        "torch", description="What runs the model in the workers: for a network TW_BACKEND's, the PyTorch module or "
+                             "its ONNX graphs in ONNX Runtime; numpy for a fitted part of the classical pipeline "
+                             "(profile classical: the hole selector).")
     onnx: dict[str, str] = Field(
         default_factory=dict, description="With backend onnxruntime: the ONNX files that serve the model, file name "
                                           "-> sha256 (empty while the workers are still exporting them).")

@@ -203,7 +203,16 @@ class InferenceService:
         return mode
 
     def models(self) -> list[ModelCard]:
-        return self.registry.cards()
+        """The networks' cards, then the fitted parts of the classical pipeline the store holds (the hole
+        selector, which the answers' X-Models names when it ran)."""
+        from app.fusion.completion.hole_selector import catalogue_entry
+
+        entry = catalogue_entry(self.settings.model_store)
+        if entry is None:
+            return self.registry.cards()
+        return self.registry.cards() + [ModelCard(entry["name"], entry["version"], entry["architecture"],
+                                                  "classical", entry["sha256"], entry["error"] is None,
+                                                  entry["metrics"], entry["error"], backend="numpy")]
 
     @property
     def pool(self) -> JobRunner:

@@ -34,7 +34,14 @@ async def test_models(tiny, tiny_store):
     r = await tiny.get("/v1/models")
     assert r.status_code == 200
     models = {m["name"]: m for m in r.json()["models"]}
-    assert set(models) == {"mt-tw-smnet", "rgbd-shg-sidenet", "shg-fusion"}
+    assert set(models) == {"mt-tw-smnet", "rgbd-shg-sidenet", "shg-fusion", "hole-selector"}
+    # the fitted part of the classical pipeline the store holds, as its manifest says, after the networks
+    selector = models.pop("hole-selector")
+    manifest = json.loads(next((tiny_store / "classical" / "hole-selector").glob("*/manifest.json")).read_text())
+    assert r.json()["models"][-1]["name"] == "hole-selector"
+    assert selector["version"] == manifest["version"] and selector["sha256"] == manifest["sha256"]
+    assert selector["loaded"] is True and selector["error"] is None and selector["backend"] == "numpy"
+    assert selector["profile"] == "classical" and selector["metrics"]["cv_fov_d1_hole_selector"]
     for name, m in models.items():
         manifest = json.loads((tiny_store / name / "0.0.0-test" / "manifest.json").read_text())
         assert m["version"] == "0.0.0-test" and m["profile"] == "tiny" and m["loaded"] is True

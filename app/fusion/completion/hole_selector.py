@@ -260,10 +260,33 @@ def shipped_selector(store: Path | str | None = None) -> HoleSelector | None:
     return _newest(REPO_STORE / SELECTOR_DIR if store is None else Path(store) / SELECTOR_DIR)
 
 
+def _versions(folder: Path) -> list[Path]:
+    return sorted((p for p in folder.glob("*") if (p / "manifest.json").is_file()),
+                  key=lambda p: tuple(int(x) for x in p.name.split(".") if x.isdigit()))
+
+
+def catalogue_entry(store: Path | str) -> dict | None:
+    """What the service's model catalogue (``GET /v1/models``) says of a store's hole selector: its newest
+    manifest's name, version, architecture, sha256 and metrics, and ``error`` (None when it passes
+    :func:`load_selector`'s checks); None when the store holds none."""
+    versions = _versions(Path(store) / SELECTOR_DIR)
+    if not versions:
+        return None
+    manifest: dict = {}
+    error = None
+    try:
+        manifest = json.loads((versions[-1] / "manifest.json").read_text())
+        load_selector(versions[-1])
+    except (OSError, json.JSONDecodeError, ValueError) as exc:
+        error = str(exc)
+    return {"name": manifest.get("name", "hole-selector"), "version": manifest.get("version", versions[-1].name),
+            "architecture": manifest.get("architecture", "?"), "sha256": manifest.get("sha256", ""),
+            "metrics": manifest.get("metrics", {}), "error": error}
+
+
 @lru_cache(maxsize=8)
 def _newest(folder: Path) -> HoleSelector | None:
-    versions = sorted((p for p in folder.glob("*") if (p / "manifest.json").is_file()),
-                      key=lambda p: tuple(int(x) for x in p.name.split(".") if x.isdigit()))
+    versions = _versions(folder)
     if not versions:
         log.warning("no hole selector in %s: a street's FOV holes take the fixed closing", folder)
         return None

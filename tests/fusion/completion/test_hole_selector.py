@@ -151,3 +151,15 @@ def test_a_store_without_the_selector_closes_by_the_column_and_says_nothing_ran(
     assert with_it.hole_selector is not None and without.hole_selector is None
     assert without.run(request).models == () and with_it.run(request).models == (with_it.hole_selector.tag,)
     assert {c.name for c in ModelRegistry.load(tiny_store).cards()} == {c.name for c in ModelRegistry.load(store).cards()}
+
+
+def test_the_catalogue_entry_reports_a_refused_file(tmp_path):
+    store = tmp_path / "store"
+    shutil.copytree(hs.REPO_STORE / hs.SELECTOR_DIR, store / hs.SELECTOR_DIR)
+    good = hs.catalogue_entry(store)
+    assert good["error"] is None and good["name"] == "hole-selector" and len(good["sha256"]) == 64
+    weights = next((store / hs.SELECTOR_DIR).glob("*/weights.json"))
+    weights.write_text(weights.read_text().replace('"weights": [', '"weights": [1.0, ', 1))
+    bad = hs.catalogue_entry(store)
+    assert bad["version"] == good["version"] and "sha256" in bad["error"]
+    assert hs.catalogue_entry(tmp_path / "empty") is None
