@@ -295,7 +295,8 @@ def test_only_the_workers_import_torch(tiny_store):
     torch, seconds of start-up on a shared core and a few hundred MiB, lives in the workers only."""
     with running_server(tiny_store) as srv:
         cards = httpx.get(srv.base + "/v1/models", timeout=10).json()
-        assert len(cards["models"]) == 3 and all(c["loaded"] for c in cards["models"])
+        # the three networks and the hole selector, read from its manifest without torch
+        assert len(cards["models"]) == 4 and all(c["loaded"] for c in cards["models"])
         (worker,) = srv.worker_pids()
         assert _maps_torch(worker)
         assert not _maps_torch(srv.proc.pid)

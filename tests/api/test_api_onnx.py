@@ -48,6 +48,8 @@ async def test_the_service_serves_from_the_onnx_files(shipped_onnx):
     x0, y0, x1, y1 = s.rig.tele_rect
     async with running_app(model_store=STORE, workers=1, backend="onnxruntime", onnx_cache=shipped_onnx) as (_, c):
         models = {m["name"]: m for m in (await c.get("/v1/models")).json()["models"]}
+        # the hole selector is no network: it has no ONNX graph and says numpy whatever the backend
+        assert models.pop("hole-selector")["backend"] == "numpy"
         expected = {card.name: card.onnx for card in
                     ModelRegistry.load(STORE, build=False, backend="onnxruntime", onnx_cache=shipped_onnx).cards()}
         assert set(models) == set(expected)
