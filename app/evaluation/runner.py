@@ -183,13 +183,20 @@ def format_report(rows: list[dict], command: str, cross_validated: str | None = 
     return "\n".join(parts)
 
 
-def write_cards(rows: list[dict], store: Path, command: str) -> None:
-    """Record the measured rows of every mode that uses a model in that model's manifest and card."""
+def write_cards(rows: list[dict], store: Path, command: str, cv_scores: Path | None = None) -> None:
+    """Record the measured rows of every mode that uses a model in that model's manifest and card; with
+    ``cv_scores`` (the modes search's per-scene scores) also the cross-validated figures per kind of those
+    modes and of ``prop``, and the kinds where a mode loses to ``prop`` (metrics ``cross_validated``)."""
     from dataclasses import replace
 
     from app.inference.model_store import read_manifest, write_manifest
     from app.inference.model_store import latest_versions
 
+    cv = None
+    if cv_scores is not None:
+        from app.fusion.tune_cv import modes_cv_figures
+
+        cv = modes_cv_figures(cv_scores, store)
     for name, vdir in latest_versions(store).items():
         mine = [r for r in rows if "/" in r["method"]
                 and name in FUSION_MODES[r["method"].split("/")[0]].models(StereoSource(r["method"].split("/")[1]))]
@@ -201,7 +208,26 @@ def write_cards(rows: list[dict], store: Path, command: str) -> None:
         metrics = dict(m.metrics)
         metrics["evaluation"] = [{k: r[k] for k in keep} for r in mine + baselines]
         metrics["evaluation_command"] = command
+        if cv is not None:
+            uses = [mode for mode in cv if mode in FUSION_MODES
+                    and name in FUSION_MODES[mode].models(StereoSource.classical)]
+            if uses:
+                metrics["cross_validated"] = _cv_record(cv, uses, cv_scores)
         write_manifest(vdir, replace(m, metrics=metrics))
+
+
+def _cv_record(cv: dict, modes: list[str], cv_scores: Path) -> dict:
+    """The cross-validated figures of ``modes`` and ``prop`` (per kind, rounded), and where each mode loses
+    to ``prop`` by more than half a point of D1-all."""
+    def rounded(summary: dict) -> dict:
+        return {kind: {k: round(v, 3) if isinstance(v, float) else v for k, v in figures.items()}
+                for kind, figures in summary.items() if kind != "mean"}
+
+    prop = cv["prop"]
+    return {"modes": {mode: rounded(cv[mode]) for mode in ["prop", *modes]},
+            "loses_to_prop_on": {mode: [k for k in prop if k != "mean" and cv[mode][k]["d1_all"] > prop[k]["d1_all"] + 0.5]
+                                 for mode in modes},
+            "command": f"python -m app tune cv --root ../shared/realstereo --search modes --out {cv_scores}"}
 
 
 def evaluate_cli(args) -> int:
@@ -226,5 +252,5 @@ def evaluate_cli(args) -> int:
             cross_validated = modes_report(args.cv_scores, args.store)
         args.markdown.write_text(format_report(rows, command, cross_validated))
     if args.write_cards:
-        write_cards(rows, args.store, command)
+        write_cards(rows, args.store, command, getattr(args, "cv_scores", None))
     return 0

@@ -197,14 +197,9 @@ def modes_report(scores_path: str | Path, store: Path) -> str:
     """The modes search's report from its per-scene scores (``--out`` of ``--search modes``): the answers
     and ``auto``'s rule candidates on the scenes the store's networks did not train on, with the nested
     selection; what ``python -m app evaluate --cv-scores`` prints into docs/evaluation.md too."""
-    from app.inference.model_store import latest_versions, read_manifest
-    from app.inference.modes import AUTO_STREET_MODE, RGBD_SIDENET
+    from app.inference.modes import AUTO_STREET_MODE
 
-    manifest = read_manifest(latest_versions(Path(store))[RGBD_SIDENET])
-    trained = set(manifest.training.get("scenes", []))
-    floor = manifest.preprocessing.min_scale_px
-    names = {"prop", "rgbd_ds", AUTO_STREET_MODE, "auto", "rowfill"}
-    held_out = [s for s in load_scores(scores_path) if s.method in names and s.scene not in trained]
+    held_out, floor = _held_out(scores_path, store)
 
     def gate(min_scale: float | None, other: str = "prop"):
         def rule(s: SceneScore) -> str:
@@ -220,6 +215,29 @@ def modes_report(scores_path: str | Path, store: Path) -> str:
     # the rule rows read the scene's features, which differ slightly from what the pipeline measures:
     # the pipeline's own auto is shown beside them
     return report(held_out, candidates, {"auto, as the pipeline answered": "auto"})
+
+
+MODES_SCORED = ("prop", "rowfill", "rgbd_ds", "full", "auto")  # what --search modes scores on every scene
+
+
+def _held_out(scores_path: str | Path, store: Path) -> tuple[list[SceneScore], float | None]:
+    """The modes search's scores on the scenes the store's networks did not train on (their manifest's
+    ``training.scenes``), and the networks' scale floor."""
+    from app.inference.model_store import latest_versions, read_manifest
+    from app.inference.modes import RGBD_SIDENET
+
+    manifest = read_manifest(latest_versions(Path(store))[RGBD_SIDENET])
+    trained = set(manifest.training.get("scenes", []))
+    held_out = [s for s in load_scores(scores_path) if s.method in MODES_SCORED and s.scene not in trained]
+    return held_out, manifest.preprocessing.min_scale_px
+
+
+def modes_cv_figures(scores_path: str | Path, store: Path) -> dict[str, dict[str, dict[str, float]]]:
+    """Per mode of :data:`MODES_SCORED`, the held-out figures per kind (:func:`fold_summary`: pooled D1-all,
+    cen, sur, bad-1 and the fold mean ± sd), as the report's rows: what the model cards record."""
+    held_out, _ = _held_out(scores_path, store)
+    fold_of = assign_folds(held_out)
+    return {mode: fold_summary(apply_rule(held_out, mode, mode), fold_of) for mode in MODES_SCORED}
 
 
 def _is_street(pipeline, s) -> bool:

@@ -198,6 +198,36 @@ def write_manifest(version_dir: Path, manifest: Manifest) -> None:
     (version_dir / CARD_FILE).write_text(render_card(manifest))
 
 
+_KIND_NAMES = {"kitti": "KITTI streets", "middlebury": "Middlebury rooms", "eth3d": "ETH3D"}
+
+
+def _cv_table(cv: dict, evaluation: list[dict]) -> list[str]:
+    """The card's table of cross-validated D1-all per kind (cen / sur, fold mean ± sd; ETH3D's bad-1),
+    beside Motorcycle's (measured only, from the evaluation rows), and where a mode loses to prop."""
+    kinds = [k for k in _KIND_NAMES if k in cv["modes"]["prop"]]
+    moto = {r["method"]: r["d1_all"] for r in evaluation if r["dataset"] == "motorcycle"}
+    lines = ["Cross-validated over physical scene groups, on the scenes this model did not train on (D1-all %, "
+             "cen / sur, then the mean ± sd over folds; docs/cross_validation.md):", "",
+             "| mode (stereo=classical) | " + " | ".join(
+                 f"{_KIND_NAMES[k]} ({cv['modes']['prop'][k]['scenes']})" for k in kinds)
+             + " | ETH3D bad-1 | Motorcycle (measured only) |",
+             "|---" * (len(kinds) + 3) + "|"]
+    for mode, per_kind in cv["modes"].items():
+        cells = [f"{f['d1_all']:.1f} ({f['d1_cen']:.1f} / {f['d1_sur']:.1f}), {f['fold_mean']:.1f} ± {f['fold_std']:.1f}"
+                 for f in (per_kind[k] for k in kinds)]
+        bad1 = f"{per_kind['eth3d']['bad1_all']:.1f}" if "eth3d" in per_kind else "-"
+        motorcycle = moto.get(f"{mode}/classical")
+        lines.append(f"| `{mode}` | " + " | ".join(cells) + f" | {bad1} | "
+                     + (f"{motorcycle:.1f}" if motorcycle is not None else "-") + " |")
+    lines.append("")
+    for mode, kinds_lost in cv["loses_to_prop_on"].items():
+        lines.append(f"- `{mode}` loses to `prop` (by more than 0.5 points) on: "
+                     + (", ".join(_KIND_NAMES[k] for k in kinds_lost) if kinds_lost else "no kind"))
+    lines += [f"- Reproduce: `{cv['command']}`, then `python -m app evaluate ... --write-cards --cv-scores` "
+              "with that file (the README's command)", ""]
+    return lines
+
+
 def render_card(m: Manifest) -> str:
     """The human model card, generated from the manifest so the two never disagree."""
     lines = [f"# {m.name} {m.version}", "", f"- Architecture: `{m.architecture}`, profile `{m.profile}`",
@@ -209,6 +239,9 @@ def render_card(m: Manifest) -> str:
     lines += ["## Training", ""]
     lines += [f"- {k}: {json.dumps(v) if not isinstance(v, str) else v}" for k, v in m.training.items()] or ["- (none)"]
     lines += ["", "## Measured metrics", ""]
-    lines += [f"- {k}: {json.dumps(v) if not isinstance(v, str) else v}" for k, v in m.metrics.items()] or ["- (none yet)"]
+    if "cross_validated" in m.metrics:
+        lines += _cv_table(m.metrics["cross_validated"], m.metrics.get("evaluation", []))
+    lines += [f"- {k}: {json.dumps(v) if not isinstance(v, str) else v}" for k, v in m.metrics.items()
+              if k != "cross_validated"] or ["- (none yet)"]
     lines += ["", "## Config", "", "```json", json.dumps(m.config, indent=2, sort_keys=True), "```", ""]
     return "\n".join(lines)

@@ -161,3 +161,35 @@ def test_the_modes_report_shows_the_pipelines_auto_and_goes_into_the_evaluation_
     assert "chosen per fold: street: full (no scale floor)" in text
     markdown = format_report([], "python -m app evaluate ...", text)
     assert "## Cross-validated, per kind" in markdown and "auto, as the pipeline answered" in markdown
+
+
+def test_the_cards_record_the_cross_validated_figures_and_where_a_mode_loses_to_prop(tmp_path, tiny_store):
+    import json
+    import shutil
+
+    from app.evaluation.runner import write_cards
+
+    store = tmp_path / "store"
+    shutil.copytree(tiny_store, store)
+    scores = []
+    for kind, scene, group in _scenes():
+        street = kind == "kitti"
+        for method, d1 in (("prop", 30), ("full", 20 if street else 60), ("rgbd_ds", 25 if street else 55),
+                           ("rowfill", 50), ("auto", 20 if street else 30)):
+            scores.append(_score(scene, kind, group, method, d1, features={"street": float(street)}))
+    path = tmp_path / "modes.jsonl"
+    save_scores(scores, path)
+    rows = [{"dataset": "motorcycle", "method": m, "d1_all": d, "d1_cen": 1.0, "d1_sur": 2.0, "epe_all": 1.0,
+             "epe_cen": 1.0, "epe_sur": 1.0, "samples": 1} for m, d in (("full/classical", 58.1), ("prop/classical", 54.6))]
+    write_cards(rows, store, "python -m app evaluate ...", path)
+    manifest = json.loads(next((store / "shg-fusion").glob("*/manifest.json")).read_text())
+    cv = manifest["metrics"]["cross_validated"]
+    assert set(cv["modes"]) == {"prop", "full", "auto"}  # the modes that run SHG-Fusion, and prop
+    assert cv["modes"]["full"]["kitti"]["d1_all"] == 20.0 and cv["modes"]["full"]["middlebury"]["d1_all"] == 60.0
+    assert cv["loses_to_prop_on"] == {"full": ["eth3d", "middlebury"], "auto": []}
+    card = next((store / "shg-fusion").glob("*/MODEL_CARD.md")).read_text()
+    assert "| `full` | 20.0 (20.0 / 20.0), 20.0 ± 0.0" in card and "| 58.1 |" in card
+    assert "`full` loses to `prop` (by more than 0.5 points) on: ETH3D, Middlebury rooms" in card
+    # a network no scored mode runs records no figures (MT-TW-SMNet: stereo=learned is not cross-validated)
+    mt = json.loads(next((store / "mt-tw-smnet").glob("*/manifest.json")).read_text())
+    assert "cross_validated" not in mt["metrics"]
