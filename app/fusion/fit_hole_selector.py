@@ -80,9 +80,7 @@ def _fit(scenes: list[_Scene]) -> np.ndarray:
 
 def _fov_wrong(scene: _Scene, selector: hs.HoleSelector) -> int:
     """The scene's wrong FOV pixels with its holes closed by ``selector`` instead of the fixed closing."""
-    cands = hs.Candidates(np.zeros(0, bool), np.zeros((0, 4)), np.zeros((0, 4)), np.zeros((0, 4)),
-                          scene.available, scene.features)
-    pick = selector.choose(cands)
+    pick = selector.pick(scene.features, scene.available)
     chosen_right = np.where(pick >= 0, scene.right[np.arange(len(pick)), np.maximum(pick, 0)], ~scene.fixed_wrong)
     lab = scene.labelled
     return scene.fov_wrong - int(scene.fixed_wrong[lab].sum()) + int((~chosen_right)[lab].sum())

@@ -21,13 +21,11 @@ from app.errors import InvalidInput, ModelIntegrityError
 from app.fusion.classical_stereo import SgbmConfig, classical_stereo, stereo_region
 from app.fusion.completion import (
     CompletionConfig,
-    close_by_column,
+    close_centre_holes,
     complete_surround,
     completion_from_record,
-    fill_centre_holes,
     street_parts,
     street_scene,
-    street_strip,
 )
 from app.fusion.completion.hole_selector import HoleSelector, shipped_selector
 from app.fusion.decision import Source, decision_select
@@ -275,34 +273,21 @@ class _Run:
         return self._closed(self.p.surround)
 
     def _closed(self, config: CompletionConfig) -> MapEstimate:
-        """The centre with the FOV's holes closed as ``config`` closes them (:func:`fill_centre_holes`),
+        """The centre with the FOV's holes closed as ``config`` closes them (:func:`close_centre_holes`),
         memoised per hole settings: the networks' prior may close them by the row alone (their manifests'
-        settings), the pipeline's own by the row and then the hole selector (or the column), the second
-        computed from the first (:meth:`HoleSelector.close`, :func:`close_by_column`)."""
+        settings), the pipeline's own by the row and then the hole selector, which starts from the first."""
         key = (config.decay_px, config.centre_holes, config.planes)
         if key not in self._closings:
             d, c = self.centre.disparity, self.centre.confidence  # outside the timer: the stereo has its own
             parts = self._street_parts_for(config.planes)
-            selector = self.p.hole_selector
-            if config.centre_holes == "learned" and parts[1] is not None and selector is not None:
-                # the selector replaces every hole the column would bound, so it starts from the rows alone
-                rows = self._closed(replace(config, centre_holes="background"))
-                closed = self._timed("completion", lambda: selector.close(
-                    self.req.wide, d, c, self.rig, rows.disparity, rows.confidence, config.decay_px))
-                if selector.tag not in self.models_used:  # a fitted model ran: the answer says so
-                    self.models_used.append(selector.tag)
-            elif config.centre_holes == "learned":  # no street, or no selector: the fixed closing
-                fixed = self._closed(replace(config, centre_holes="background_column"))
-                closed = (fixed.disparity, fixed.confidence)
-            elif config.centre_holes == "background_column":
-                rows = self._closed(replace(config, centre_holes="background"))
-                closed = (self._timed("completion", lambda: close_by_column(
-                    d, c, self.rig, rows.disparity, rows.confidence, config.decay_px))
-                          if parts[1] is not None else (rows.disparity, rows.confidence))
-            else:
-                closed = self._timed("completion", lambda: fill_centre_holes(
-                    d, c, self.rig, config.decay_px, background=config.centre_holes == "background",
-                    strip=street_strip(d, c, self.rig, config.planes, parts)))
+            rows = None
+            if config.centre_holes in ("background_column", "learned"):  # both start from the rows' closing
+                by_rows = self._closed(replace(config, centre_holes="background"))
+                rows = (by_rows.disparity, by_rows.confidence)
+            *closed, selected = self._timed("completion", lambda: close_centre_holes(
+                self.req.wide, d, c, self.rig, config, parts, self.p.hole_selector, rows))
+            if selected and self.p.hole_selector.tag not in self.models_used:  # a fitted model ran: say so
+                self.models_used.append(self.p.hole_selector.tag)
             self._closings[key] = MapEstimate(*closed)
         return self._closings[key]
 

@@ -155,6 +155,10 @@ class InferenceService:
         # The questions the workers' pipelines answer the same way (a Pipeline is a ModeAvailability), here
         # without the pipeline itself: this process runs no stage of it.
         self._modes = ModeAvailability(registry, preferred_stereo=settings.default_stereo)
+        # read and verified once, as the registry's networks are
+        from app.fusion.completion.hole_selector import catalogue_entry
+
+        self._selector_entry = catalogue_entry(settings.model_store)
         # full when its models loaded, else prop: a store without weights still answers mode-less requests
         self._default_mode = self._modes.default_mode(settings.default_mode)
         if self._default_mode != settings.default_mode:
@@ -205,9 +209,7 @@ class InferenceService:
     def models(self) -> list[ModelCard]:
         """The networks' cards, then the fitted parts of the classical pipeline the store holds (the hole
         selector, which the answers' X-Models names when it ran)."""
-        from app.fusion.completion.hole_selector import catalogue_entry
-
-        entry = catalogue_entry(self.settings.model_store)
+        entry = self._selector_entry
         if entry is None:
             return self.registry.cards()
         return self.registry.cards() + [ModelCard(entry["name"], entry["version"], entry["architecture"],

@@ -33,11 +33,11 @@ One idea per module, imports running down this list:
   ``hidden_strip`` -- the street sides inside the FOV, where the tele does not see (:func:`street_strip`);
 * ``band_planes`` -- the background planes per band;
 * ``geodesic`` and ``fgs`` -- the edge-aware fills;
-* ``complete`` -- :func:`complete_surround`.
+* ``complete`` -- :func:`complete_surround` and :func:`close_centre_holes`, which the pipeline shares.
 """
 
 from app.fusion.completion.band_planes import background_planes
-from app.fusion.completion.complete import complete_surround
+from app.fusion.completion.complete import close_centre_holes, complete_surround
 from app.fusion.completion.config import (
     CENTRE_HOLES,
     METHODS,
@@ -61,6 +61,6 @@ from app.fusion.completion.street import is_street, street_parts, street_scene, 
 
 __all__ = ["CENTRE_HOLES", "METHODS", "STREET_ADDED", "CompletionConfig", "FgsFillConfig", "GeodesicConfig",
            "PlaneConfig", "SegmentConfig", "StreetConfig", "background_planes", "close_by_column",
-           "complete_surround", "completion_from_record", "fgs_fill", "fill_centre_holes", "fit_plane_robust",
-           "geodesic_fill", "geodesic_nearest", "ground_plane", "is_street", "row_fill", "segment_planes",
-           "street_parts", "street_scene", "street_sides", "street_strip"]
+           "close_centre_holes", "complete_surround", "completion_from_record", "fgs_fill", "fill_centre_holes",
+           "fit_plane_robust", "geodesic_fill", "geodesic_nearest", "ground_plane", "is_street", "row_fill",
+           "segment_planes", "street_parts", "street_scene", "street_sides", "street_strip"]

@@ -10,8 +10,8 @@ from app.fusion.completion.config import CompletionConfig
 from app.fusion.completion.fgs import fgs_fill
 from app.fusion.completion.geodesic import geodesic_fill
 from app.fusion.completion.hidden_strip import _hidden_strip
-from app.fusion.completion.hole_selector import shipped_selector
-from app.fusion.completion.holes import fill_centre_holes
+from app.fusion.completion.hole_selector import HoleSelector, shipped_selector
+from app.fusion.completion.holes import close_by_column, fill_centre_holes
 from app.fusion.completion.maps import _check_centre, _check_wide, _keep_centre
 from app.fusion.completion.rows import row_fill
 from app.fusion.completion.segments import segment_planes
@@ -52,24 +52,31 @@ def complete_surround(wide: np.ndarray, centre: np.ndarray, confidence: np.ndarr
         out = np.where(np.isfinite(planes), planes, out)
     if config.centre_holes != "method":
         # after the method, which fits its planes and seeds its fill on measured values only
-        closed, closed_conf = closed or _closed_holes(wide, d, c, rig, config, street)
+        closed, closed_conf = closed or close_centre_holes(wide, d, c, rig, config, street, shipped_selector())[:2]
         use = ~np.isfinite(d) & np.isfinite(closed)
         out, conf = np.where(use, closed, out), np.where(use, closed_conf, conf)
     return out.astype(np.float32), conf.astype(np.float32)
 
 
-def _closed_holes(wide: np.ndarray, d: np.ndarray, c: np.ndarray, rig: TeleWideRig, config: CompletionConfig,
-                  street: tuple[np.ndarray | None, np.ndarray | None]) -> tuple[np.ndarray, np.ndarray]:
-    """:func:`fill_centre_holes` as ``config.centre_holes`` asks; 'learned' in a street then lets the
-    shipped hole selector choose each hole's neighbour (every hole the column would bound: without a
-    shipped selector, the column bounds them)."""
+def close_centre_holes(wide: np.ndarray, d: np.ndarray, c: np.ndarray, rig: TeleWideRig, config: CompletionConfig,
+                       street: tuple[np.ndarray | None, np.ndarray | None], selector: HoleSelector | None = None,
+                       rows: tuple[np.ndarray, np.ndarray] | None = None) -> tuple[np.ndarray, np.ndarray, bool]:
+    """The FOV's holes of a checked centre closed as ``config.centre_holes`` asks (:func:`fill_centre_holes`):
+    'background_column' bounds a street's holes by their column (:func:`close_by_column`); 'learned' lets
+    ``selector`` choose each such hole's neighbour in a street (:meth:`HoleSelector.close`; without one, the
+    column bounds them). Both start from the rows' closing ('background'), which ``rows`` gives when the
+    caller has it already. Returns (disparity, confidence, whether the selector ran)."""
     in_street = street[1] is not None
-    selector = shipped_selector() if in_street and config.centre_holes == "learned" else None
-    closed = fill_centre_holes(
-        d, c, rig, config.decay_px, background=config.centre_holes in ("background", "background_column", "learned"),
-        strip=_hidden_strip(street[1], rig, config.planes.street),
-        column_background=in_street and selector is None and config.centre_holes in ("background_column", "learned"))
-    return selector.close(wide, d, c, rig, *closed, config.decay_px) if selector else closed
+    stacked = config.centre_holes in ("background_column", "learned")
+    if rows is None or not stacked:
+        rows = fill_centre_holes(d, c, rig, config.decay_px, background=stacked or config.centre_holes == "background",
+                                 strip=_hidden_strip(street[1], rig, config.planes.street))
+    if not (in_street and stacked):
+        return (*rows, False)
+    if config.centre_holes == "learned" and selector is not None:
+        # the selector replaces every hole the column would bound, so it starts from the rows alone
+        return (*selector.close(wide, d, c, rig, *rows, config.decay_px), True)
+    return (*close_by_column(d, c, rig, *rows, config.decay_px), False)
 
 
 def _complete_with_method(wide: np.ndarray, d: np.ndarray, c: np.ndarray, rig: TeleWideRig,

@@ -129,8 +129,12 @@ class HoleSelector:
 
     def choose(self, cands: Candidates) -> np.ndarray:
         """(n,) the index of the direction each hole takes (-1 for a hole with no neighbour)."""
-        scores = np.where(cands.available, cands.features @ self.weights.astype(np.float32), -np.inf)
-        return np.where(cands.available.any(axis=1), np.argmax(scores, axis=1), -1)
+        return self.pick(cands.features, cands.available)
+
+    def pick(self, features: np.ndarray, available: np.ndarray) -> np.ndarray:
+        """:meth:`choose` from the candidates' ``features`` (n, 4, len(FEATURES)) and ``available`` (n, 4)."""
+        scores = np.where(available, features @ self.weights.astype(np.float32), -np.inf)
+        return np.where(available.any(axis=1), np.argmax(scores, axis=1), -1)
 
     def close(self, wide: np.ndarray, centre: np.ndarray, confidence: np.ndarray, rig: TeleWideRig,
               closed: np.ndarray, closed_confidence: np.ndarray,
