@@ -11,6 +11,15 @@ def cmd_train(args) -> int:
     from app.training.trainer import train
 
     cfg = load_train_config(args.config)
+    if args.cv_report:
+        from app.training.fold_runs import fold_report
+
+        print(fold_report(cfg.run_dir))
+        return 0
+    if args.cv_fold is not None:
+        from app.training.fold_runs import fold_config
+
+        cfg = fold_config(cfg, args.cv_fold)
     train(cfg, resume=args.resume, max_minutes=args.max_minutes, config_path=str(args.config))
     return 0
 
@@ -36,6 +45,11 @@ def add_train(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--config", required=True, type=Path)
     p.add_argument("--resume", action="store_true", help="continue exactly from the run folder's last checkpoint")
     p.add_argument("--max-minutes", type=float, default=None, help="stop cleanly (with a checkpoint) after this long")
+    p.add_argument("--cv-fold", type=int, default=None, metavar="I",
+                   help="train the recipe on every real scene outside cross-validation fold I, validated on fold I, "
+                        "exporting nothing (app.training.fold_runs)")
+    p.add_argument("--cv-report", action="store_true",
+                   help="print the recipe's held-out figures over its folds and the nested choice of step")
     p.set_defaults(func=cmd_train)
 
 

@@ -23,6 +23,11 @@ def cmd_tune(args) -> int:
             from app.fusion.fit_hole_selector import fit_and_report
 
             print(fit_and_report(args.root, args.out))
+        elif args.search == "recipe":
+            if args.run_dir is None or args.modes_scores is None:
+                raise SystemExit("error: tune cv --search recipe needs --run-dir (the recipe's fold runs) and "
+                                 "--modes-scores (the scores of --search modes)")
+            print(tune_cv.search_recipe(args.root, out, args.run_dir, args.modes_scores, args.store))
         else:
             print(tune_cv.search_modes(args.root, out, args.store))
         return 0
@@ -55,13 +60,17 @@ def add_tune(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--split", choices=("train", "val"), default="val", help="real --measure: which split")
     p.add_argument("--street", action="store_true",
                    help="real: rounds 8-9 only, the street sides and the holes' fill from today's defaults")
-    p.add_argument("--search", choices=("completion", "holes", "sgbm", "modes", "hole-selector"),
+    p.add_argument("--search", choices=("completion", "holes", "sgbm", "modes", "recipe", "hole-selector"),
                    default="completion",
                    help="cv: score the completion's candidates, the closing of a street's FOV holes or "
-                        "SGBM's settings (no network), or the modes and auto's rule; or fit the hole "
-                        "selector (cross-validated) and write the shipped one")
+                        "SGBM's settings (no network), the modes and auto's rule, or a cross-validated training "
+                        "recipe's fold models; or fit the hole selector (cross-validated) and write the shipped one")
     p.add_argument("--out", type=Path, default=None,
                    help="cv: the per-scene scores (JSON lines; a rerun resumes), default runs/cv/SEARCH.jsonl; "
                         "for hole-selector the model store it writes into (default model_store)")
     p.add_argument("--store", type=Path, default=Path("model_store"), help="cv --search modes: the model store")
+    p.add_argument("--run-dir", type=Path, default=None,
+                   help="cv --search recipe: the recipe's run folder (fold*/ of python -m app train --cv-fold)")
+    p.add_argument("--modes-scores", type=Path, default=None,
+                   help="cv --search recipe: the --out of --search modes, the shipped answers to compare with")
     p.set_defaults(func=cmd_tune)

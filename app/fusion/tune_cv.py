@@ -4,6 +4,8 @@
     python -m app tune cv --root ../shared/realstereo --search holes        # closing the tele FOV's holes
     python -m app tune cv --root ../shared/realstereo --search sgbm         # SGBM's settings
     python -m app tune cv --root ../shared/realstereo --search modes        # prop, full and auto's rule
+    python -m app tune cv --root ../shared/realstereo --search recipe --run-dir runs/cv_rgbd_allkinds \
+        --modes-scores runs/cv/modes.jsonl                                  # a cross-validated training recipe
 
 Every real scene (KITTI streets, Middlebury rooms, ETH3D) is answered by every candidate, and its
 per-region counts go to a JSON-lines file as they come (``--out``), so an interrupted search resumes where
@@ -20,6 +22,9 @@ the folds it did not see.
   baseline. The networks were trained on the train split, so the modes that run them are scored only on
   the scenes their manifests do not name as training scenes; the rule candidates for ``auto`` are read
   off the scene features (the street test, the measured scale) without running anything again.
+* ``recipe``: a training recipe cross-validated by :mod:`app.training.fold_runs`, each scene answered by
+  the fold model that did not train on it (``rgbd_ds``), beside the modes search's scores of the same
+  scenes, and ``auto``'s candidates that use it where the shipped networks do not run.
 """
 
 from __future__ import annotations
@@ -45,7 +50,7 @@ from app.evaluation.cross_validation import (
 from app.fusion.classical_stereo import SgbmConfig
 from app.fusion.completion import CompletionConfig, SegmentConfig
 
-SEARCHES = ("completion", "holes", "sgbm", "modes")
+SEARCHES = ("completion", "holes", "sgbm", "modes", "recipe")
 
 
 def segment_candidates(base: CompletionConfig = CompletionConfig()) -> dict[str, CompletionConfig]:
@@ -121,8 +126,8 @@ def score_real(root: str | Path, out: str | Path, names: list[str],
                answer: Callable[[object, list[str]], tuple[dict[str, np.ndarray], dict[str, float]]],
                kinds: tuple[str, ...] | None = None) -> list[SceneScore]:
     """Scores ``names`` on every real scene: ``answer(sample, todo)`` gives ``({name: (H, W) disparity},
-    features)`` for the names ``todo`` that ``out`` does not hold yet for that scene; the scores are appended
-    to ``out`` scene by scene."""
+    features)`` for the names ``todo`` that ``out`` does not hold yet for that scene, or None to leave the
+    scene out; the scores are appended to ``out`` scene by scene."""
     from app.training.realstereo import REAL_KINDS, iter_realstereo
 
     out = Path(out)
@@ -134,7 +139,10 @@ def score_real(root: str | Path, out: str | Path, names: list[str],
             todo = [n for n in names if (s.name, n) not in done]
             if not todo:
                 continue
-            maps, features = answer(s, todo)
+            answered = answer(s, todo)
+            if answered is None:  # the scene is not one this search scores (no held-out model answers it)
+                continue
+            maps, features = answered
             for name in todo:
                 score = SceneScore(s.name, s.meta["kind"], s.meta["group"], name,
                                    scene_counts(maps[name], s.disparity, s.rig), features)
@@ -183,14 +191,107 @@ def search_modes(root: str | Path, out: str | Path, store: Path) -> str:
     def answer(s, todo):
         results = pipeline.run_modes(PipelineRequest(s.wide, s.tele, s.rig, "prop", StereoSource.classical), modes)
         maps = {m: results[m].disparity for m in modes} | {"rowfill": sgbm_row_fill(s.wide, s.tele, s.rig)}
-        prop = results["prop"]
-        fov = s.rig.tele_mask() & (prop.confidence > 0) & np.isfinite(prop.disparity) & (prop.disparity > 0)
-        scale = float(np.median(prop.disparity[fov])) if fov.any() else float("nan")
-        return maps, {"street": float(_is_street(pipeline, s)), "fov_scale_px": scale,
-                      "work_scale_px": scale * work_width / s.wide.shape[1]}
+        return maps, _scene_features(pipeline, s, results["prop"], work_width)
 
     score_real(root, out, modes + ["rowfill"], answer)
     return modes_report(out, store)
+
+
+def _scene_features(pipeline, s, prop, work_width: int) -> dict[str, float]:
+    """What auto's rules read of a scene: the street test and the measured scale (SGBM's median in the tele
+    FOV, in wide and in working pixels)."""
+    fov = s.rig.tele_mask() & (prop.confidence > 0) & np.isfinite(prop.disparity) & (prop.disparity > 0)
+    scale = float(np.median(prop.disparity[fov])) if fov.any() else float("nan")
+    return {"street": float(_is_street(pipeline, s)), "fov_scale_px": scale,
+            "work_scale_px": scale * work_width / s.wide.shape[1]}
+
+
+# rgbd_ds and full answered with the RGBD-SHG-SIDENet of the fold that did not train on the scene (full with
+# the shipped SHG-Fusion)
+RECIPE_DS, RECIPE_FULL = "recipe_ds", "recipe_full"
+RECIPE_SMALL_SCALES = (1.0, 2.0, 4.0, 8.0)  # working px below which a rule candidate answers with the recipe
+
+
+def _fold_stores(run_dir: Path, store: Path) -> dict[str, Path]:
+    """scene -> a store serving the RGBD-SHG-SIDENet of the fold that held the scene out, beside the
+    other networks of ``store`` (linked into ``fold<i>/served_store``)."""
+    from app.inference.model_store import latest_versions
+    from app.inference.modes import RGBD_SIDENET
+
+    held_by: dict[str, Path] = {}
+    for split_path in sorted(run_dir.glob("fold*/split.json")):
+        fold = split_path.parent
+        own = latest_versions(fold / "store")
+        if RGBD_SIDENET not in own:
+            raise FileNotFoundError(f"{fold} has not exported its {RGBD_SIDENET} yet (its run is unfinished)")
+        served = fold / "served_store"
+        for name, vdir in (latest_versions(store) | {RGBD_SIDENET: own[RGBD_SIDENET]}).items():
+            link = served / name / vdir.name
+            if not link.exists():
+                link.parent.mkdir(parents=True, exist_ok=True)
+                link.symlink_to(vdir.resolve(), target_is_directory=True)
+        held_by |= {name: served for name in json.loads(split_path.read_text())["val"]}
+    if not held_by:
+        raise FileNotFoundError(f"{run_dir} holds no fold run (fold*/split.json)")
+    return held_by
+
+
+def search_recipe(root: str | Path, out: str | Path, run_dir: str | Path, modes_scores: str | Path,
+                  store: Path) -> str:
+    """Scores a cross-validated training recipe of RGBD-SHG-SIDENet through the pipeline
+    (:mod:`app.training.fold_runs`): each scene that a fold held out is answered by ``rgbd_ds`` and ``full``
+    with that fold's final weights (no validation chose them) and the shipped SHG-Fusion; then the modes
+    search's held-out scores of those scenes (``modes_scores``, from ``--search modes``) and ``auto``'s rule
+    candidates, by nested selection."""
+    from app.fusion.completion.hole_selector import shipped_selector
+    from app.inference.modes import AUTO_STREET_MODE, RGBD_SIDENET, StereoSource
+    from app.inference.pipeline import Pipeline, PipelineRequest
+    from app.inference.registry import ModelRegistry
+
+    held_by = _fold_stores(Path(run_dir), Path(store))
+    selector = shipped_selector(store)
+    pipelines = {p: Pipeline(ModelRegistry.load(p), hole_selector=selector) for p in sorted(set(held_by.values()))}
+    served = Pipeline(ModelRegistry.load(store))
+    work_width = served.registry.get(RGBD_SIDENET).manifest.preprocessing.work_width
+
+    def answer(s, todo):
+        if s.name not in held_by:
+            return None
+        results = pipelines[held_by[s.name]].run_modes(
+            PipelineRequest(s.wide, s.tele, s.rig, "prop", StereoSource.classical), ["prop", "rgbd_ds", AUTO_STREET_MODE])
+        maps = {RECIPE_DS: results["rgbd_ds"].disparity, RECIPE_FULL: results[AUTO_STREET_MODE].disparity}
+        return maps, _scene_features(served, s, results["prop"], work_width)
+
+    recipe = score_real(root, out, [RECIPE_DS, RECIPE_FULL], answer)
+    return recipe_report(recipe, modes_scores, store)
+
+
+def recipe_report(recipe: list[SceneScore], modes_scores: str | Path, store: Path) -> str:
+    """The recipe's held-out scores beside the modes search's on the same scenes, with auto's candidates:
+    a street at the shipped networks' scale floor answered by ``full``, ``recipe_full`` or ``recipe_ds``,
+    every other scene by ``prop``, by ``recipe_ds``, or by ``recipe_ds`` below a scale only."""
+    from app.inference.modes import AUTO_STREET_MODE
+
+    held_out, floor = _held_out(modes_scores, store)
+    scenes = {s.scene for s in recipe} & {s.scene for s in held_out}
+    scores = [s for s in held_out + recipe if s.scene in scenes]
+
+    def rule(street_answer: str, small: float | None):
+        def pick(s: SceneScore) -> str:
+            scale = s.features["work_scale_px"]
+            if s.features["street"] and (floor is None or scale >= floor):
+                return street_answer
+            return RECIPE_DS if small is None or scale < small else "prop"
+        return pick
+
+    candidates: dict = {"prop": "prop", RECIPE_DS: RECIPE_DS, RECIPE_FULL: RECIPE_FULL}
+    for street_answer in (AUTO_STREET_MODE, RECIPE_FULL, RECIPE_DS):
+        head = f"street at the floor: {street_answer}"
+        candidates[f"{head}, else prop"] = rule(street_answer, 0.0)
+        candidates[f"{head}, else {RECIPE_DS}"] = rule(street_answer, None)
+        for small in RECIPE_SMALL_SCALES:
+            candidates[f"{head}; below {small:g} working px: {RECIPE_DS}; else prop"] = rule(street_answer, small)
+    return report(scores, candidates, {"auto, as the pipeline answered": "auto"})
 
 
 def modes_report(scores_path: str | Path, store: Path) -> str:

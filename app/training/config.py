@@ -37,7 +37,12 @@ class DataConfig:
     to a gamma in [1 / (1 + j), 1 + j]. Both exist because a real split is small (136 pairs): without them
     the network sees each street exactly as it was, once per epoch. A mirror swaps which camera is on the
     left, so it is refused for MT-TW-SMNet, whose stereo branch matches the two; the completion networks
-    see wide-frame maps only."""
+    see wide-frame maps only.
+
+    ``split_file`` replaces the committed split (a JSON of ``train`` and ``val`` scene names): a
+    cross-validation fold's (:func:`app.training.realstereo.fold_split`). ``lend_cache`` names a prepared
+    cache whose samples of the same scenes are linked instead of computed again, with its settings: every
+    fold re-deals the scenes of one cache."""
 
     source: str = "synthetic"
     root: str = ""
@@ -54,6 +59,8 @@ class DataConfig:
     zoom: float = 2.0
     n_train: int = 2000
     n_val: int = 48
+    split_file: str = ""
+    lend_cache: str = ""
 
 
 @dataclass(frozen=True)
@@ -109,13 +116,17 @@ class TrainConfig:
     # to, per sample, and the output brought back from (app.fusion.scale); recorded in the exported
     # Preprocessing so that the pipeline does the same. None: inputs as measured
     scale_reference_px: float | None = None
+    # which weights go to the store: "best", the checkpoint the validation chooses (exported each time it
+    # improves), or "last", the final step's, once when the run ends: a cross-validation fold's, whose
+    # validation scenes are the held-out fold and must not choose (its figures are in the run's val.jsonl)
+    export: str = "best"
     data: DataConfig = field(default_factory=DataConfig)
     loss: LossConfig = field(default_factory=LossConfig)
 
     def __post_init__(self) -> None:
         for name, allowed in (("init", ("scratch", "imagenet")), ("sparse_source", ("gt", "sgbm")),
                               ("stereo_source", ("learned", "classical", "mixed")),
-                              ("validate_as", ("output", "decision"))):
+                              ("validate_as", ("output", "decision")), ("export", ("best", "last"))):
             if getattr(self, name) not in allowed:
                 raise ValueError(f"TrainConfig.{name} must be one of {allowed}, got {getattr(self, name)!r}")
         if self.scale_reference_px is not None and not (

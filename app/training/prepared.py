@@ -23,6 +23,7 @@ from __future__ import annotations
 
 import json
 import os
+import shutil
 from concurrent.futures import ProcessPoolExecutor
 from dataclasses import dataclass
 from pathlib import Path
@@ -205,25 +206,65 @@ def _write_real(args) -> str:
     return "written"
 
 
+def real_split_file(data) -> Path:
+    """The split a ``source: realstereo`` config trains on: its ``split_file``, else the committed one."""
+    from app.training.realstereo import SPLIT_FILE
+
+    return Path(data.split_file) if data.split_file else SPLIT_FILE
+
+
 def real_split_sizes(cfg) -> tuple[int, int]:
-    """(train, val) sample counts of a ``source: realstereo`` config: the sizes of its fixed splits."""
+    """(train, val) sample counts of a ``source: realstereo`` config: the sizes of its splits."""
     from app.training.realstereo import split_scenes
 
-    return tuple(len(split_scenes(cfg.data.root, split)) for split in ("train", "val"))
+    split_file = real_split_file(cfg.data)
+    return tuple(len(split_scenes(cfg.data.root, split, split_file=split_file)) for split in ("train", "val"))
+
+
+def _lent_samples(lend_cache: Path, cache_dir: Path) -> dict[str, Path]:
+    """Scene name -> prepared sample of ``lend_cache``; its settings (config.json) become ``cache_dir``'s,
+    so a lent sample means what the cache says it means (a cache of other settings refuses to lend)."""
+    lent_config = lend_cache / CONFIG_FILE
+    if not lent_config.exists():
+        raise FileNotFoundError(f"data.lend_cache {lend_cache} holds no prepared cache ({CONFIG_FILE} missing)")
+    own = cache_dir / CONFIG_FILE
+    cache_dir.mkdir(parents=True, exist_ok=True)
+    if not own.exists():
+        shutil.copyfile(lent_config, own)
+    elif json.loads(own.read_text()) != json.loads(lent_config.read_text()):
+        raise ValueError(f"{cache_dir} and its data.lend_cache {lend_cache} were prepared with other settings")
+    out = {}
+    for path in sorted(lend_cache.glob("*/*.npz")):
+        with np.load(path, allow_pickle=False) as z:
+            out[str(z["name"])] = path
+    return out
+
+
+def _link_or_copy(source: Path, target: Path) -> None:
+    try:
+        os.link(source, target)
+    except OSError:  # another file system
+        shutil.copyfile(source, target)
 
 
 def prepare_real(cfg, workers: int = 1) -> None:
     """Prepare both splits of the real stereo folder: sample i of a split is its i-th scene in
-    ``scenes.tsv`` order, with SGBM and the completion computed at full size with today's settings."""
+    ``scenes.tsv`` order, with SGBM and the completion computed at full size with today's settings, or
+    linked from ``data.lend_cache`` where that cache holds the scene."""
     from app.training.realstereo import split_scenes
 
     d = cfg.data
     rendering = Rendering("full", cfg.work_width)
+    split_file = real_split_file(d)
+    lent = _lent_samples(Path(d.lend_cache), Path(d.cache_dir)) if d.lend_cache else {}
     for split in ("train", "val"):
-        scenes = split_scenes(d.root, split)
+        scenes = split_scenes(d.root, split, split_file=split_file)
         out = Path(d.cache_dir) / split
         out.mkdir(parents=True, exist_ok=True)
         jobs = [(sample_path(d.cache_dir, split, i), d.root, sc, cfg.work_width) for i, sc in enumerate(scenes)]
+        for path, _, scene, _ in jobs:
+            if scene.name in lent and not path.exists():
+                _link_or_copy(lent[scene.name], path)
         todo = [j for j in jobs if not j[0].exists()]
         check_cache_config(Path(d.cache_dir), writing=bool(todo), rendering=rendering)
         bar = tqdm(total=len(jobs), initial=len(jobs) - len(todo), desc=f"prepare real {split}", unit="pair")

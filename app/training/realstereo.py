@@ -16,7 +16,7 @@ from __future__ import annotations
 import csv
 import json
 import re
-from collections.abc import Iterator
+from collections.abc import Iterable, Iterator
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -154,6 +154,27 @@ def split_scenes(root: str | Path, split: str, kinds: tuple[str, ...] = KINDS,
                          f"{unlisted[0]}; extend the split file first")
     wanted = listed if split == "all" else set(fixed[split])
     return [s for s in scenes if s.name in wanted and s.kind in kinds]
+
+
+def fold_split(root: str | Path, fold: int, keep_in_train: Iterable[str] = ()) -> dict[str, list[str]]:
+    """Fold ``fold`` of the cross-validation as a split: ``val`` holds the real scenes of that fold of every
+    kind, dealt by physical scene exactly as the scorer deals them
+    (:func:`app.evaluation.cross_validation.assign_folds`), and ``train`` everything else of the folder.
+
+    ``keep_in_train`` names scenes that go to ``train`` whatever their fold: the training scenes of the
+    model a run is fine-tuned from, which are no held-out test of it (KITTI's train split for the street
+    networks). Scenes of no real kind (the synthetic frames) always train."""
+    from app.evaluation.cross_validation import assign_folds
+
+    scenes = read_scene_table(root)
+    real = [s for s in scenes if s.kind in REAL_KINDS]
+    fold_of = assign_folds(real)
+    kept = set(keep_in_train)
+    val = [s.name for s in real if fold_of[f"{s.kind}/{s.group}"] == fold and s.name not in kept]
+    if not val:
+        raise ValueError(f"fold {fold} holds no scene of {root} (the folds per kind: 0..k-1)")
+    held = set(val)
+    return {"train": [s.name for s in scenes if s.name not in held], "val": val}
 
 
 def iter_realstereo(root: str | Path, split: str = "val", kinds: tuple[str, ...] = KINDS) -> Iterator[TeleWideSample]:

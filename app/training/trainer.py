@@ -27,9 +27,11 @@ from app.nets.efficientnet_lite import PRETRAINED_SOURCE
 from app.nets.registry import build_network, network_config
 from app.training import losses
 from app.training.config import TrainConfig
-from app.training.prepared import (check_cache_config, load_prepared, prepare_data, real_split_sizes,
-                                  sample_path)
+from app.training.prepared import (check_cache_config, load_prepared, prepare_data, real_split_file,
+                                  real_split_sizes, sample_path)
 from app.training.tasks import TASKS, StepOutput
+
+VAL_LOG = "val.jsonl"  # in the run folder: one line of validation figures per validation
 
 
 def pick_device(name: str) -> torch.device:
@@ -290,6 +292,7 @@ def validate(task, data: PreparedDataset, device: torch.device, seed: int,
     out = {"val_d1": float(mean[0]), "val_epe": float(mean[2]), "val_d1_completion": float(mean[1])}
     if len(per) > 1:
         out.update({f"val_d1_{kind}": float(v[0]) for kind, v in per.items()})
+        out.update({f"val_d1_completion_{kind}": float(v[1]) for kind, v in per.items()})
     return out
 
 
@@ -304,9 +307,11 @@ def describe_data(cfg: TrainConfig) -> str:
     d = cfg.data
     if d.source == "realstereo":
         repeat = f", repeated per epoch {dict(d.kind_repeat)}" if d.kind_repeat else ""
-        return (f"real stereo pairs of {d.root} (configs/splits/realstereo.json), train split{repeat}; at full size, "
+        split = d.split_file or "configs/splits/realstereo.json"
+        return (f"real stereo pairs of {d.root} ({split}), train split{repeat}; at full size, "
                 f"resized to width {cfg.work_width}, crops {d.hw[0]}x{d.hw[1]}, {d.gray_prob:.0%} of images grey{_augmentation(d)}; "
-                f"checkpoint chosen on the val split")
+                + ("checkpoint chosen on the val split" if cfg.export == "best" else
+                   "the last step's weights, chosen by no validation"))
     size = (f"rendered at full size, resized to width {cfg.work_width}, crops {d.hw[0]}x{d.hw[1]}"
             if d.render == "full" else f"{d.hw[0]}x{d.hw[1]}")
     without = f", training without {list(d.exclude_families)}" if d.exclude_families else ""
@@ -321,12 +326,13 @@ def data_provenance(cfg: TrainConfig, train_data: PreparedDataset) -> dict:
         return {"training": {}, "licence": "Apache-2.0"}
     from app.training.realstereo import split_scenes, weights_licence
 
-    scenes = split_scenes(cfg.data.root, "train")
+    split_file = real_split_file(cfg.data)
+    scenes = split_scenes(cfg.data.root, "train", split_file=split_file)
     # a kind repeated 0 times is not trained on; the licence keeps every kind of the split, since a run that
     # leaves one out is a fine-tune of a model that saw it (its card names its own scenes)
     trained = [s for s in scenes if cfg.data.kind_repeat.get(s.kind, 1) > 0]
     return {"training": {"scenes": [s.name for s in trained],
-                         "validation_scenes": [s.name for s in split_scenes(cfg.data.root, "val")]},
+                         "validation_scenes": [s.name for s in split_scenes(cfg.data.root, "val", split_file=split_file)]},
             "licence": weights_licence({s.kind for s in scenes})}
 
 
@@ -390,6 +396,8 @@ def train(cfg: TrainConfig, resume: bool = False, max_minutes: float | None = No
 
     log_path = run / "log.csv"
     new_log = not log_path.exists() or not resume
+    if new_log:
+        (run / VAL_LOG).unlink(missing_ok=True)
     log_f = open(log_path, "w" if new_log else "a", newline="")
     log = csv.writer(log_f)
     if new_log:
@@ -404,6 +412,11 @@ def train(cfg: TrainConfig, resume: bool = False, max_minutes: float | None = No
     provenance = data_provenance(cfg, train_data)
     # a network fed measured disparities learns their range: auto keeps it off scenes below that range
     fed_disparities = cfg.architecture != "mt-tw-smnet" and cfg.data.source == "realstereo"
+
+    def record(val: dict[str, float]) -> None:
+        # every validation's figures, per kind too: a cross-validation fold's learning curve on held-out scenes
+        with open(run / VAL_LOG, "a") as f:
+            f.write(json.dumps({"step": step, **val}) + "\n")
 
     def export(metrics: dict[str, float]) -> None:
         save_model(Path(cfg.store), cfg.name, cfg.version, net, cfg.architecture, cfg.profile, net_cfg,
@@ -426,8 +439,11 @@ def train(cfg: TrainConfig, resume: bool = False, max_minutes: float | None = No
     if cfg.init_from and step == 0:  # the starting point is a candidate: fine-tuning may only make it worse
         val = validate(task, val_data, device, cfg.seed, cfg.validate_as)
         print("step 0 (the fine-tuning start): " + ", ".join(f"{k} {v:.4f}" for k, v in val.items()))
+        record(val)
         best = dict(val, step=0)
-        export(val)
+        if cfg.export == "best":
+            export(val)
+    last_val: dict[str, float] = {}
     bar = tqdm(total=cfg.steps, initial=step, desc=f"train {cfg.name}", unit="step", file=sys.stdout)
     running = []
     while step < cfg.steps:
@@ -448,13 +464,15 @@ def train(cfg: TrainConfig, resume: bool = False, max_minutes: float | None = No
         bar.update()
         val = {}
         if step % cfg.val_every == 0 or step == cfg.steps:
-            val = validate(task, val_data, device, cfg.seed, cfg.validate_as)
+            val = last_val = validate(task, val_data, device, cfg.seed, cfg.validate_as)
             tqdm.write(f"step {step}: " + ", ".join(f"{k} {v:.4f}" for k, v in val.items()))
+            record(val)
             if key not in val:
                 raise ValueError(f"select_on {cfg.select_on!r}: validation has no {key} (it has {sorted(val)})")
             if val[key] < best.get(key, float("inf")):
                 best = dict(val, step=step)
-                export(val)
+                if cfg.export == "best":
+                    export(val)
             bar.set_postfix(loss=f"{np.mean(running):.3f}", val_d1=f"{val['val_d1']:.4f}",
                             prior=f"{val['val_d1_completion']:.4f}")
         if step % cfg.log_every == 0 or val:
@@ -470,5 +488,7 @@ def train(cfg: TrainConfig, resume: bool = False, max_minutes: float | None = No
     save_checkpoint()
     bar.close()
     log_f.close()
+    if cfg.export == "last" and step >= cfg.steps and not (Path(cfg.store) / cfg.name / cfg.version).exists():
+        export(last_val or validate(task, val_data, device, cfg.seed, cfg.validate_as))
     print(f"best {key} {best.get(key, float('inf')):.4f} at step {best.get('step')}; checkpoint {ckpt}")
     return ckpt

@@ -193,3 +193,31 @@ def test_the_cards_record_the_cross_validated_figures_and_where_a_mode_loses_to_
     # a network no scored mode runs records no figures (MT-TW-SMNet: stereo=learned is not cross-validated)
     mt = json.loads(next((store / "mt-tw-smnet").glob("*/manifest.json")).read_text())
     assert "cross_validated" not in mt["metrics"]
+
+
+def test_the_recipe_report_uses_the_held_out_recipe_only_where_it_wins_and_only_on_scenes_both_scored(tmp_path, tiny_store):
+    """A recipe that wins on small-scale scenes and loses on rooms: the nested choice answers the small
+    scales with it and the rooms with prop; a scene the recipe did not score (held out by no fold) is left out."""
+    from app.fusion.tune_cv import RECIPE_DS, RECIPE_FULL, recipe_report
+
+    modes, recipe = [], []
+    for kind, scene, group in _scenes() + [("kitti", "k_trained", "kg_trained")]:
+        street = kind == "kitti"
+        scale = {"kitti": 8.0, "middlebury": 20.0, "eth3d": 1.5}[kind]
+        feats = {"street": float(street), "work_scale_px": scale, "fov_scale_px": 2 * scale}
+        for method, d1 in (("prop", 30), ("full", 20 if street else 60), ("auto", 20 if street else 30)):
+            modes.append(_score(scene, kind, group, method, 90 if scene == "k_trained" else d1, features=feats))
+        if scene != "k_trained":
+            for method, d1 in ((RECIPE_DS, {"kitti": 25, "middlebury": 40, "eth3d": 10}[kind]), (RECIPE_FULL, 45)):
+                recipe.append(_score(scene, kind, group, method, d1, features=feats))
+    path = tmp_path / "modes.jsonl"
+    save_scores(modes, path)
+    text = recipe_report(recipe, path, tiny_store)
+    rows = {line.split(" | ")[0].strip("| "): line.split(" | ")[1:4] for line in text.splitlines() if line.startswith("| ")}
+    small = f"street at the floor: full; below 2 working px: {RECIPE_DS}; else prop"
+    # KITTI full (without the frame the recipe did not score, 90 % wrong), rooms prop, ETH3D the recipe
+    assert [c.split()[0] for c in rows[small]] == ["20.0", "30.0", "10.0"]
+    assert [c.split()[0] for c in rows[RECIPE_DS]] == ["25.0", "40.0", "10.0"]
+    assert [c.split()[0] for c in rows[f"street at the floor: {RECIPE_DS}, else prop"]] == ["25.0", "30.0", "30.0"]
+    assert [c.split()[0] for c in rows["nested choice (held-out folds)"]] == ["20.0", "30.0", "10.0"]
+    assert text.count(small) >= 2  # in the table and chosen in the folds
