@@ -815,6 +815,7 @@ components:
       - prop
       - rgbd
       - rgbd_ds
+      - anchored_ds
       - shg
       - full
       - auto

@@ -27,13 +27,16 @@ def tiny_store(tmp_path_factory: pytest.TempPathFactory) -> Path:
 
     store = tmp_path_factory.mktemp("tiny_store")
     torch.manual_seed(0)
-    for name in NETWORKS:
-        cfg = network_config(name, "tiny")
+    from app.inference.modes import RGBD_ALLKINDS, RGBD_SIDENET
+
+    # every architecture under its own name, and the all-kinds RGBD-SHG-SIDENet (anchored) beside the street one
+    for name, architecture, reference in [(n, n, None) for n in NETWORKS] + [(RGBD_ALLKINDS, RGBD_SIDENET, 6.0)]:
+        cfg = network_config(architecture, "tiny")
         config = cfg.to_dict()
-        net = build_network(name, config)
-        save_model(store, name, TEST_VERSION, net, name, "tiny", config,
+        net = build_network(architecture, config)
+        save_model(store, name, TEST_VERSION, net, architecture, "tiny", config,
                    Preprocessing(work_width=160, maxdisp=int(config["maxdisp"]),
-                                 input_multiple=int(config["input_multiple"])),
+                                 input_multiple=int(config["input_multiple"]), scale_reference_px=reference),
                    training={"data": "none: random initialisation, TEST ONLY"},
                    notes="Written by tests/conftest.py for the test session; random weights, never shipped.")
     # the shipped hole selector (fitted, not random), so a street closes its holes as the service's does

@@ -177,7 +177,7 @@ def search_modes(root: str | Path, out: str | Path, store: Path) -> str:
     """Scores prop, full, auto and row fill with the shipped networks, and auto's rule candidates, on the
     scenes the networks did not train on; returns the report."""
     from app.evaluation.baselines import sgbm_row_fill
-    from app.inference.modes import AUTO_STREET_MODE, RGBD_SIDENET, StereoSource
+    from app.inference.modes import AUTO_SMALL_SCALE_MODE, AUTO_STREET_MODE, RGBD_SIDENET, StereoSource
     from app.inference.pipeline import Pipeline, PipelineRequest
     from app.inference.registry import ModelRegistry
 
@@ -186,7 +186,8 @@ def search_modes(root: str | Path, out: str | Path, store: Path) -> str:
     work_width = registry.get(RGBD_SIDENET).manifest.preprocessing.work_width
     # rgbd_ds: RGBD-SHG-SIDENet alone with the decision selection, the mode a network trained on every kind
     # could answer every kind with (full also fuses SHG-Fusion, trained on streets)
-    modes = ["prop", "rgbd_ds", AUTO_STREET_MODE, "auto"]
+    modes = ["prop", "rgbd_ds", AUTO_STREET_MODE, "auto"] + ([AUTO_SMALL_SCALE_MODE] if pipeline.availability(
+        AUTO_SMALL_SCALE_MODE, StereoSource.classical)[0] else [])
 
     def answer(s, todo):
         results = pipeline.run_modes(PipelineRequest(s.wide, s.tele, s.rig, "prop", StereoSource.classical), modes)
@@ -268,29 +269,35 @@ def search_recipe(root: str | Path, out: str | Path, run_dir: str | Path, modes_
 
 def recipe_report(recipe: list[SceneScore], modes_scores: str | Path, store: Path) -> str:
     """The recipe's held-out scores beside the modes search's on the same scenes, with auto's candidates:
-    a street at the shipped networks' scale floor answered by ``full``, ``recipe_full`` or ``recipe_ds``,
-    every other scene by ``prop``, by ``recipe_ds``, or by ``recipe_ds`` below a scale only."""
-    from app.inference.modes import AUTO_STREET_MODE
+    a street at the shipped networks' scale floor answered by ``full``, ``recipe_full`` or ``recipe_ds``
+    (the anchored ``recipe_ds`` also at any scale), every other scene by ``prop``, by ``recipe_ds``, or by
+    ``recipe_ds`` below a scale only."""
+    from app.inference.modes import AUTO_STREET_MODE, RGBD_ALLKINDS
 
-    held_out, floor = _held_out(modes_scores, store)
+    # the recipe's fold models stand for the all-kinds network: its own training scenes stay in (``modes_scores``
+    # must then come from a store without it, whose auto did not run it)
+    held_out, floor = _held_out(modes_scores, store, ignore=(RGBD_ALLKINDS,))
     scenes = {s.scene for s in recipe} & {s.scene for s in held_out}
     scores = [s for s in held_out + recipe if s.scene in scenes]
 
-    def rule(street_answer: str, small: float | None):
+    def rule(street_answer: str, street_floor: float | None, small: float | None):
         def pick(s: SceneScore) -> str:
             scale = s.features["work_scale_px"]
-            if s.features["street"] and (floor is None or scale >= floor):
+            if s.features["street"] and (street_floor is None or scale >= street_floor):
                 return street_answer
             return RECIPE_DS if small is None or scale < small else "prop"
         return pick
 
     candidates: dict = {"prop": "prop", RECIPE_DS: RECIPE_DS, RECIPE_FULL: RECIPE_FULL}
-    for street_answer in (AUTO_STREET_MODE, RECIPE_FULL, RECIPE_DS):
-        head = f"street at the floor: {street_answer}"
-        candidates[f"{head}, else prop"] = rule(street_answer, 0.0)
-        candidates[f"{head}, else {RECIPE_DS}"] = rule(street_answer, None)
+    streets = [(AUTO_STREET_MODE, True), (RECIPE_FULL, True), (RECIPE_DS, True), (RECIPE_DS, False)]
+    for street_answer, gated in streets:
+        head = f"street{' at the floor' if gated else ' (any scale)'}: {street_answer}"
+        street_floor = floor if gated else None
+        candidates[f"{head}, else prop"] = rule(street_answer, street_floor, 0.0)
+        candidates[f"{head}, else {RECIPE_DS}"] = rule(street_answer, street_floor, None)
         for small in RECIPE_SMALL_SCALES:
-            candidates[f"{head}; below {small:g} working px: {RECIPE_DS}; else prop"] = rule(street_answer, small)
+            candidates[f"{head}; below {small:g} working px: {RECIPE_DS}; else prop"] = \
+                rule(street_answer, street_floor, small)
     return report(scores, candidates, {"auto, as the pipeline answered": "auto"})
 
 
@@ -298,7 +305,7 @@ def modes_report(scores_path: str | Path, store: Path) -> str:
     """The modes search's report from its per-scene scores (``--out`` of ``--search modes``): the answers
     and ``auto``'s rule candidates on the scenes the store's networks did not train on, with the nested
     selection; what ``python -m app evaluate --cv-scores`` prints into docs/evaluation.md too."""
-    from app.inference.modes import AUTO_STREET_MODE
+    from app.inference.modes import AUTO_SMALL_SCALE_MODE, AUTO_SMALL_SCALE_PX, AUTO_STREET_MODE
 
     held_out, floor = _held_out(scores_path, store)
 
@@ -312,23 +319,36 @@ def modes_report(scores_path: str | Path, store: Path) -> str:
                         "street: full (no scale floor)": gate(None),
                         "street: full, else rgbd_ds": gate(None, "rgbd_ds")}
     if floor is not None:
-        candidates[f"street at >= {floor:g} working px: full (auto)"] = gate(floor)
+        candidates[f"street at >= {floor:g} working px: full"] = gate(floor)
+    if any(s.method == AUTO_SMALL_SCALE_MODE for s in held_out):
+        def auto_rule(s: SceneScore) -> str:
+            if s.features["street"] and (floor is None or s.features["work_scale_px"] >= floor):
+                return AUTO_STREET_MODE
+            return AUTO_SMALL_SCALE_MODE if s.features["work_scale_px"] < AUTO_SMALL_SCALE_PX else "prop"
+        candidates[AUTO_SMALL_SCALE_MODE] = AUTO_SMALL_SCALE_MODE
+        candidates[f"street at the floor: full; below {AUTO_SMALL_SCALE_PX:g} working px: "
+                   f"{AUTO_SMALL_SCALE_MODE}; else prop (auto)"] = auto_rule
     # the rule rows read the scene's features, which differ slightly from what the pipeline measures:
     # the pipeline's own auto is shown beside them
     return report(held_out, candidates, {"auto, as the pipeline answered": "auto"})
 
 
-MODES_SCORED = ("prop", "rowfill", "rgbd_ds", "full", "auto")  # what --search modes scores on every scene
+# what --search modes scores on every scene (anchored_ds where the store holds its network)
+MODES_SCORED = ("prop", "rowfill", "rgbd_ds", "anchored_ds", "full", "auto")
 
 
-def _held_out(scores_path: str | Path, store: Path) -> tuple[list[SceneScore], float | None]:
-    """The modes search's scores on the scenes the store's networks did not train on (their manifest's
-    ``training.scenes``), and the networks' scale floor."""
+def _held_out(scores_path: str | Path, store: Path, ignore: tuple[str, ...] = ()) -> tuple[list[SceneScore], float | None]:
+    """The modes search's scores on the scenes that none of the networks auto runs (with SGBM, the default)
+    trained on (their manifests' ``training.scenes``), but those of ``ignore``, and the street networks'
+    scale floor."""
     from app.inference.model_store import latest_versions, read_manifest
-    from app.inference.modes import RGBD_SIDENET
+    from app.inference.modes import AUTO_SMALL_SCALE_MODE, AUTO_STREET_MODE, FUSION_MODES, RGBD_SIDENET, StereoSource
 
-    manifest = read_manifest(latest_versions(Path(store))[RGBD_SIDENET])
-    trained = set(manifest.training.get("scenes", []))
+    versions = latest_versions(Path(store))
+    manifest = read_manifest(versions[RGBD_SIDENET])
+    run = {m for mode in (AUTO_STREET_MODE, AUTO_SMALL_SCALE_MODE) for m in FUSION_MODES[mode].models(StereoSource.classical)}
+    trained = {scene for name, vdir in versions.items() if name in run and name not in ignore
+               for scene in read_manifest(vdir).training.get("scenes", [])}
     held_out = [s for s in load_scores(scores_path) if s.method in MODES_SCORED and s.scene not in trained]
     return held_out, manifest.preprocessing.min_scale_px
 
@@ -338,7 +358,8 @@ def modes_cv_figures(scores_path: str | Path, store: Path) -> dict[str, dict[str
     cen, sur, bad-1 and the fold mean ± sd), as the report's rows: what the model cards record."""
     held_out, _ = _held_out(scores_path, store)
     fold_of = assign_folds(held_out)
-    return {mode: fold_summary(apply_rule(held_out, mode, mode), fold_of) for mode in MODES_SCORED}
+    present = {s.method for s in held_out}  # a store without the all-kinds network scores no anchored_ds
+    return {mode: fold_summary(apply_rule(held_out, mode, mode), fold_of) for mode in MODES_SCORED if mode in present}
 
 
 def _is_street(pipeline, s) -> bool:

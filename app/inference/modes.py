@@ -17,14 +17,22 @@ class StereoSource(str, Enum):
 # `prop`, which needs no trained model with stereo=classical and beats row fill on both kinds of real scene.
 DEFAULT_MODE = "auto"
 FALLBACK_MODE = "prop"
-# What `auto` runs: in a street scene (app.fusion.completion.street_scene), and elsewhere.
+# What `auto` runs: in a street scene (app.fusion.completion.street_scene) at the street networks' scale, in
+# a scene of small measured disparities (below AUTO_SMALL_SCALE_PX working px: a small baseline, a far scene,
+# as on a phone), and elsewhere. The threshold was chosen by nested cross-validation in all five folds
+# (docs/cross_validation.md, "A training recipe, cross-validated").
 AUTO_STREET_MODE = "full"
+AUTO_SMALL_SCALE_MODE = "anchored_ds"
+AUTO_SMALL_SCALE_PX = 4.0
 AUTO_OTHER_MODE = "prop"
 
 # Model names as they appear in model_store/ and in the X-Models header.
 MT_TW_SMNET = "mt-tw-smnet"
 RGBD_SIDENET = "rgbd-shg-sidenet"
 SHG_FUSION = "shg-fusion"
+# RGBD-SHG-SIDENet (the same architecture) trained on streets, rooms and ETH3D, its disparity inputs anchored
+# to the scene's measured scale: what `anchored_ds` runs, beside the street-trained one
+RGBD_ALLKINDS = "rgbd-shg-sidenet-allkinds"
 
 
 @dataclass(frozen=True)
@@ -60,6 +68,11 @@ FUSION_MODES: dict[str, FusionMode] = {m.name: m for m in (
                "tele FOV.", "RGBD-SHG-SIDENet(MT), Table IV", (MT_TW_SMNET, RGBD_SIDENET), (RGBD_SIDENET,)),
     FusionMode("rgbd_ds", "rgbd, with the stereo estimate kept where it is measured (as in ds).",
                "RGBD-SHG-SIDENet(MT) + DS, Table VI", (MT_TW_SMNET, RGBD_SIDENET), (RGBD_SIDENET,)),
+    FusionMode("anchored_ds", "rgbd_ds with RGBD-SHG-SIDENet trained on streets, rooms and ETH3D "
+               "(rgbd-shg-sidenet-allkinds), whose disparity inputs are divided by the scene's measured scale and "
+               "its answer multiplied back, so a scene of 2 px and one of 100 px are the same problem to it.",
+               "none (ours: RGBD-SHG-SIDENet(MT) + DS, anchored to the measured scale)",
+               (MT_TW_SMNET, RGBD_ALLKINDS), (RGBD_ALLKINDS,)),
     FusionMode("shg", "SHG-Fusion of the rgbd estimate and the stereo estimate.",
                "RGBD-SHG-SIDENet(MT) + MT-TW-SMNet + SHG, Table VI",
                (MT_TW_SMNET, RGBD_SIDENET, SHG_FUSION), (RGBD_SIDENET, SHG_FUSION)),
@@ -67,9 +80,11 @@ FUSION_MODES: dict[str, FusionMode] = {m.name: m for m in (
                "in ds): the paper's best pipeline.", "MT-TW Fusion: + SHG + DS, Table VI",
                (MT_TW_SMNET, RGBD_SIDENET, SHG_FUSION), (RGBD_SIDENET, SHG_FUSION)),
     FusionMode("auto", "The default: full in a street scene (the ground plane in the tele FOV's bottom rows "
-               "reaches its horizon inside the picture) whose measured disparity scale the networks were trained "
-               "on, prop in every other scene (rooms, close-ups, small-baseline scenes), where the shipped "
-               "networks, trained for streets, do worse than the classical completion. The answer names the "
-               "mode that ran.", "none (ours: MT-TW Fusion on streets, prop elsewhere)",
+               "reaches its horizon inside the picture) whose measured disparity scale the street networks were "
+               "trained on; anchored_ds in a scene whose measured disparities are small (under 4 px at the "
+               "networks' working width: a small baseline or a far scene, as on a phone), when its network is "
+               "loaded; prop in every other scene (rooms, close-ups), where the learned answers do worse than "
+               "the classical completion in cross-validation. The answer names the mode that ran.",
+               "none (ours: MT-TW Fusion on streets, anchored RGBD at small scales, prop elsewhere)",
                (MT_TW_SMNET, RGBD_SIDENET, SHG_FUSION), (RGBD_SIDENET, SHG_FUSION)),
 )}

@@ -39,9 +39,12 @@ from app.geometry.working_size import is_reduced
 from app.inference.availability import ModeAvailability
 from app.inference.modes import (
     AUTO_OTHER_MODE,
+    AUTO_SMALL_SCALE_MODE,
+    AUTO_SMALL_SCALE_PX,
     AUTO_STREET_MODE,
     FUSION_MODES,
     MT_TW_SMNET,
+    RGBD_ALLKINDS,
     RGBD_SIDENET,
     SHG_FUSION,
     StereoSource,
@@ -160,10 +163,12 @@ class Pipeline(ModeAvailability):
         return {name: _select(run.centre, run.completion_with(config), run.rig, run.stereo_region)
                 for name, config in completions.items()}
 
-    # Two runs reach every stage a request can use: the classical stereo, the completion and both fusion
-    # networks (full, or prop when those networks are missing), and MT-TW-SMNet's two branches with the
-    # FGS seam (ds_fgs). Running every mode with both sources instead cost 18 pipeline runs per worker.
+    # Three runs reach every stage a request can use: the classical stereo, the completion and both fusion
+    # networks (full, or prop when those networks are missing), the all-kinds RGBD-SHG-SIDENet (anchored_ds),
+    # and MT-TW-SMNet's two branches with the FGS seam (ds_fgs). Running every mode with both sources
+    # instead cost 18 pipeline runs per worker.
     _WARMUP_RUNS = ((("full", StereoSource.classical), ("prop", StereoSource.classical)),
+                    (("anchored_ds", StereoSource.classical),),
                     (("ds_fgs", StereoSource.learned),))
 
     def warmup(self, hw: tuple[int, int] = (116, 384)) -> dict[str, float]:
@@ -212,6 +217,7 @@ class _Run:
         self._other_completions: dict[str, MapEstimate] = {}
         self._closings: dict[tuple, MapEstimate] = {}
         self._other_parts: dict = {}
+        self._rgbd: dict[str, MapEstimate] = {}
 
     def _timed(self, name: str, fn):
         t0 = time.perf_counter()
@@ -347,12 +353,19 @@ class _Run:
             self._other_completions[key] = self._complete(config)
         return self._other_completions[key]
 
-    @cached_property
+    @property
     def rgbd(self) -> MapEstimate:
-        pred = self._model(RGBD_SIDENET)
-        sparse, valid = sample_sparse(self.centre.disparity, self.rig)
-        prior = self.completion_for(pred).disparity if pred.manifest.config.get("prior_channel") else None
-        return self._timed(RGBD_SIDENET, lambda: pred.side_net(self.req.wide, sparse, valid, prior, self.scale))
+        return self.rgbd_of(RGBD_SIDENET)
+
+    def rgbd_of(self, name: str) -> MapEstimate:
+        """An RGBD-SHG-SIDENet's estimate (the street one, or the all-kinds one), memoised per model."""
+        if name not in self._rgbd:
+            pred = self._model(name)
+            sparse, valid = sample_sparse(self.centre.disparity, self.rig)
+            prior = self.completion_for(pred).disparity if pred.manifest.config.get("prior_channel") else None
+            self._rgbd[name] = self._timed(name, lambda: pred.side_net(self.req.wide, sparse, valid, prior,
+                                                                       self.scale))
+        return self._rgbd[name]
 
     @cached_property
     def shg(self) -> MapEstimate:
@@ -387,7 +400,20 @@ class _Run:
         (:attr:`covered_by_networks`), else the classical mode."""
         if mode != "auto":
             return mode
-        return AUTO_STREET_MODE if self.street and self.covered_by_networks(AUTO_STREET_MODE) else AUTO_OTHER_MODE
+        if self.street and self.covered_by_networks(AUTO_STREET_MODE):
+            return AUTO_STREET_MODE
+        if self.small_scale and self.p.availability(AUTO_SMALL_SCALE_MODE, self.req.stereo)[0]:
+            return AUTO_SMALL_SCALE_MODE
+        return AUTO_OTHER_MODE
+
+    @property
+    def small_scale(self) -> bool:
+        """Whether the scene's measured scale, at the all-kinds network's working width, is below
+        :data:`AUTO_SMALL_SCALE_PX` (False when nothing was measured or that network is not loaded)."""
+        if self.scale is None or not self.p.registry.has(RGBD_ALLKINDS):
+            return False
+        width = self.p.registry.get(RGBD_ALLKINDS).pre.work_width
+        return self.scale * work_scale(self.req.wide.shape[:2], width) < AUTO_SMALL_SCALE_PX
 
     def covered_by_networks(self, mode: str) -> bool:
         """Whether the scene's measured scale, at each network's working size, is at least the smallest scale
@@ -420,6 +446,8 @@ class _Run:
             return self.rgbd
         if mode == "rgbd_ds":
             return _select(self.decision_centre, self.rgbd, rig, self.stereo_region)
+        if mode == "anchored_ds":
+            return _select(self.decision_centre, self.rgbd_of(RGBD_ALLKINDS), rig, self.stereo_region)
         if mode == "shg":
             return self.shg
         if mode == "full":

@@ -410,8 +410,10 @@ def train(cfg: TrainConfig, resume: bool = False, max_minutes: float | None = No
         tmp.replace(ckpt)
 
     provenance = data_provenance(cfg, train_data)
-    # a network fed measured disparities learns their range: auto keeps it off scenes below that range
-    fed_disparities = cfg.architecture != "mt-tw-smnet" and cfg.data.source == "realstereo"
+    # a network fed measured disparities learns their range: auto keeps it off scenes below that range; an
+    # anchored one sees every scene at its reference scale, so it has no such range
+    fed_disparities = (cfg.architecture != "mt-tw-smnet" and cfg.data.source == "realstereo"
+                       and cfg.scale_reference_px is None)
 
     def record(val: dict[str, float]) -> None:
         # every validation's figures, per kind too: a cross-validation fold's learning curve on held-out scenes

@@ -34,7 +34,7 @@ async def test_models(tiny, tiny_store):
     r = await tiny.get("/v1/models")
     assert r.status_code == 200
     models = {m["name"]: m for m in r.json()["models"]}
-    assert set(models) == {"mt-tw-smnet", "rgbd-shg-sidenet", "shg-fusion", "hole-selector"}
+    assert set(models) == {"mt-tw-smnet", "rgbd-shg-sidenet", "rgbd-shg-sidenet-allkinds", "shg-fusion", "hole-selector"}
     # the fitted part of the classical pipeline the store holds, as its manifest says, after the networks
     selector = models.pop("hole-selector")
     manifest = json.loads(next((tiny_store / "classical" / "hole-selector").glob("*/manifest.json")).read_text())
@@ -45,7 +45,7 @@ async def test_models(tiny, tiny_store):
     for name, m in models.items():
         manifest = json.loads((tiny_store / name / "0.0.0-test" / "manifest.json").read_text())
         assert m["version"] == "0.0.0-test" and m["profile"] == "tiny" and m["loaded"] is True
-        assert m["architecture"] == name and m["sha256"] == manifest["sha256"] and len(m["sha256"]) == 64
+        assert m["architecture"] == manifest["architecture"] and m["sha256"] == manifest["sha256"] and len(m["sha256"]) == 64
         assert m["error"] is None and isinstance(m["metrics"], dict)
 
 

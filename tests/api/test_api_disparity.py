@@ -11,7 +11,7 @@ import numpy as np
 import pytest
 
 from app.formats import decode_kitti_png, decode_pfm
-from app.inference.modes import AUTO_OTHER_MODE, FUSION_MODES, StereoSource
+from app.inference.modes import AUTO_OTHER_MODE, AUTO_SMALL_SCALE_MODE, AUTO_STREET_MODE, FUSION_MODES, StereoSource
 from conftest import running_app
 from helpers import assert_problem, files
 
@@ -28,9 +28,14 @@ def npy(body: bytes) -> np.ndarray:
 async def test_every_mode_with_both_stereo_sources(tiny, pair, mode, stereo):
     r = await tiny.post(f"/v1/disparity?mode={mode}&stereo={stereo}&format=npy", files=files(pair))
     assert r.status_code == 200, r.text
-    # auto answers with the mode it chose: the rendered plane is no street, so prop
-    ran = AUTO_OTHER_MODE if mode == "auto" else mode
-    assert r.headers["x-fusion-mode"] == ran
+    # auto answers with the mode it chose: the rendered plane is no street, and SGBM measures its 3 px over 256,
+    # 1.9 px at the networks' working width: a small scale, so the anchored network (the tiny MT-TW-SMNet's
+    # random stereo measures some other scale)
+    ran = r.headers["x-fusion-mode"]
+    if mode == "auto" and stereo == "learned":
+        assert ran in (AUTO_STREET_MODE, AUTO_SMALL_SCALE_MODE, AUTO_OTHER_MODE)
+    else:
+        assert ran == (AUTO_SMALL_SCALE_MODE if mode == "auto" else mode)
     assert r.headers["x-stereo-source"] == stereo
     d = npy(r.content)
     assert d.shape == pair.wide.shape[:2] and d.dtype == np.float32

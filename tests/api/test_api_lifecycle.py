@@ -296,7 +296,7 @@ def test_only_the_workers_import_torch(tiny_store):
     with running_server(tiny_store) as srv:
         cards = httpx.get(srv.base + "/v1/models", timeout=10).json()
         # the three networks and the hole selector, read from its manifest without torch
-        assert len(cards["models"]) == 4 and all(c["loaded"] for c in cards["models"])
+        assert len(cards["models"]) == 5 and all(c["loaded"] for c in cards["models"])
         (worker,) = srv.worker_pids()
         assert _maps_torch(worker)
         assert not _maps_torch(srv.proc.pid)

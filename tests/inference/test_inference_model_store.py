@@ -14,7 +14,7 @@ from app.inference.registry import ModelRegistry
 def test_every_tiny_model_loads_with_its_card(tiny_store):
     reg = ModelRegistry.load(tiny_store)
     cards = {c.name: c for c in reg.cards()}
-    assert set(cards) == {"mt-tw-smnet", "rgbd-shg-sidenet", "shg-fusion"}
+    assert set(cards) == {"mt-tw-smnet", "rgbd-shg-sidenet", "rgbd-shg-sidenet-allkinds", "shg-fusion"}
     for c in cards.values():
         assert c.loaded and len(c.sha256) == 64 and c.error is None
         vdir = latest_versions(tiny_store)[c.name]

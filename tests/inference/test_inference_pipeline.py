@@ -6,7 +6,15 @@ import pytest
 from app.errors import InvalidInput, ModelUnavailable
 from app.fusion.classical_stereo import stereo_region
 from app.geometry import TeleWideRig
-from app.inference.modes import AUTO_OTHER_MODE, AUTO_STREET_MODE, FUSION_MODES, MT_TW_SMNET, StereoSource
+from app.inference.modes import (
+    AUTO_OTHER_MODE,
+    AUTO_SMALL_SCALE_MODE,
+    AUTO_STREET_MODE,
+    FUSION_MODES,
+    MT_TW_SMNET,
+    RGBD_ALLKINDS,
+    StereoSource,
+)
 from app.inference.pipeline import Pipeline, PipelineRequest
 from app.inference.registry import ModelRegistry
 
@@ -32,7 +40,7 @@ def test_every_mode_gives_a_full_size_map(pipeline, request_of, pair, mode, ster
     # auto answers with the mode it chose for the scene, and names it
     ran = res.mode if mode == "auto" else mode
     assert res.mode == ran and res.stereo == StereoSource(stereo)
-    assert mode != "auto" or ran in (AUTO_STREET_MODE, AUTO_OTHER_MODE)
+    assert mode != "auto" or ran in (AUTO_STREET_MODE, AUTO_SMALL_SCALE_MODE, AUTO_OTHER_MODE)
     rig = request_of(mode, stereo).rig
     if mode == "sm" and stereo == "classical":
         # SGBM alone: nothing outside the tele FOV and the band right of it that the tele sees
@@ -120,10 +128,10 @@ def test_warmup_runs(pipeline):
     pipeline.warmup()
 
 
-def test_warmup_reaches_every_stage_in_two_runs_and_checks_the_answer(pipeline, empty_store, monkeypatch):
-    """Two runs (full with classical stereo, ds_fgs with learned) reach every stage and every loaded
-    network, and a third the working grid's resampling; without models, prop alone (and on a working
-    grid). A model that answers NaN stops the worker from being ready."""
+def test_warmup_reaches_every_stage_in_three_runs_and_checks_the_answer(pipeline, empty_store, monkeypatch):
+    """Three runs (full with classical stereo, anchored_ds, ds_fgs with learned) reach every stage and every
+    loaded network, and a fourth the working grid's resampling; without models, prop alone (and on a
+    working grid). A model that answers NaN stops the worker from being ready."""
     from app.errors import ModelIntegrityError
 
     seen: list[tuple[str, set[str]]] = []
@@ -136,10 +144,11 @@ def test_warmup_reaches_every_stage_in_two_runs_and_checks_the_answer(pipeline, 
 
     monkeypatch.setattr(Pipeline, "run", spy)
     timings = pipeline.warmup()
-    assert list(timings) == ["full/classical", "ds_fgs/learned", "prop/classical on a working grid"]
+    assert list(timings) == ["full/classical", "anchored_ds/classical", "ds_fgs/learned",
+                             "prop/classical on a working grid"]
     stages = set().union(*(s for _, s in seen))
-    assert {"sgbm", "completion", "mt-tw-smnet", "rgbd-shg-sidenet", "shg-fusion", "fgs", "downscale",
-            "upsample"} <= stages
+    assert {"sgbm", "completion", "mt-tw-smnet", "rgbd-shg-sidenet", "rgbd-shg-sidenet-allkinds", "shg-fusion",
+            "fgs", "downscale", "upsample"} <= stages
     seen.clear()
     assert list(Pipeline(ModelRegistry.load(empty_store)).warmup()) == ["prop/classical",
                                                                         "prop/classical on a working grid"]
@@ -194,17 +203,34 @@ def test_default_mode_is_auto_when_its_models_load(pipeline):
 
 
 
-def test_auto_answers_a_street_with_full_and_another_scene_with_prop(pipeline, request_of, street_pair):
+def test_auto_answers_a_street_with_full_a_small_scale_with_the_anchored_network_and_the_rest_with_prop(
+        pipeline, request_of, street_pair, make_pair, tiny_store, tmp_path):
+    import shutil
+
     wide, tele, rig = street_pair
     street = pipeline.run(PipelineRequest(wide, tele, rig, "auto", StereoSource.classical))
     full = pipeline.run(PipelineRequest(wide, tele, rig, "full", StereoSource.classical))
     assert street.mode == "full" and street.models == full.models
     np.testing.assert_array_equal(street.disparity, full.disparity)
-    # the shared test pair: fronto-parallel layers, no ground reaching a horizon
-    other = pipeline.run(request_of("auto", "classical"))
-    prop = pipeline.run(request_of("prop", "classical"))
+    # the shared test pair: no ground reaching a horizon, 3 px over a 256-px width: 1.9 px at the networks'
+    # working width of 160, under AUTO_SMALL_SCALE_PX
+    small = pipeline.run(request_of("auto", "classical"))
+    anchored = pipeline.run(request_of("anchored_ds", "classical"))
+    assert small.mode == "anchored_ds" and [m.split("@")[0] for m in small.models] == [RGBD_ALLKINDS]
+    np.testing.assert_array_equal(small.disparity, anchored.disparity)
+    # the same kind of scene at 12 px (7.5 working px): prop, no network
+    near = make_pair(disparity_px=12)
+    near_rig = TeleWideRig.centred(near.wide.shape[:2], tele_hw=near.tele.shape[:2])
+    other = pipeline.run(PipelineRequest(near.wide, near.tele, near_rig, "auto", StereoSource.classical))
+    prop = pipeline.run(PipelineRequest(near.wide, near.tele, near_rig, "prop", StereoSource.classical))
     assert other.mode == "prop" and other.models == ()
     np.testing.assert_array_equal(other.disparity, prop.disparity)
+    # a store without the all-kinds network answers the small scene with prop
+    store = tmp_path / "street-only"
+    shutil.copytree(tiny_store, store)
+    shutil.rmtree(store / RGBD_ALLKINDS)
+    without = Pipeline(ModelRegistry.load(store)).run(request_of("auto", "classical"))
+    assert without.mode == "prop" and without.models == ()
 
 
 @pytest.mark.parametrize("mode", ["auto", "full", "shg", "prop"])
@@ -219,12 +245,14 @@ def test_stage_timings_do_not_count_one_stage_inside_another(pipeline, mode, str
 
 
 def _store_with_floor(tiny_store, tmp_path, floor: float):
-    """A copy of the tiny store whose disparity-fed networks trust only scenes of at least ``floor``."""
+    """A copy of the tiny store whose disparity-fed networks trust only scenes of at least ``floor``, without
+    the all-kinds network (so a scene below the floor is answered by prop whatever its scale)."""
     import json
     import shutil
 
     store = tmp_path / f"floor-{floor:g}"
     shutil.copytree(tiny_store, store)
+    shutil.rmtree(store / RGBD_ALLKINDS)
     for manifest in store.glob("*/*/manifest.json"):
         m = json.loads(manifest.read_text())
         if m["name"] != MT_TW_SMNET:

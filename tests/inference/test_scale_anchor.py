@@ -80,3 +80,18 @@ def test_measured_scale_is_the_fov_median_and_refuses_too_few_pixels():
     sparse[rig.slices][0, : MIN_SCALE_PIXELS - 1] = 1.0
     assert measured_scale(sparse, None, rig) is None
     assert anchor_factor(None, 8.0) == 1.0 and anchor_factor(4.0, None) == 1.0 and anchor_factor(4.0, 8.0) == 0.5
+
+
+@pytest.mark.parametrize("k", [0.1, 5.0])
+def test_the_shipped_all_kinds_network_is_anchored_as_it_ships(scene, k):
+    """RGBD-SHG-SIDENet trained on every kind ships with its reference scale: no manifest is changed here."""
+    from app.inference.modes import RGBD_ALLKINDS
+
+    s, gt, sparse, valid, prior = scene
+    pred = ModelRegistry.load(STORE).get(RGBD_ALLKINDS)
+    assert pred.manifest.preprocessing.scale_reference_px == 6.0 and pred.manifest.preprocessing.min_scale_px is None
+    scale = measured_scale(gt, None, s.rig)
+    base = pred.side_net(s.wide, sparse, valid, prior, scale).disparity
+    scaled = pred.side_net(s.wide, sparse * k, valid, prior * k, scale * k).disparity
+    assert np.nanmedian(base) > 1.0
+    np.testing.assert_allclose(scaled, base * k, rtol=1e-4, atol=1e-4 * k)
