@@ -1,6 +1,7 @@
 """The models we ship: they load with verified checksums and answer densely, and on the real validation
 split (where a checkout has ``../shared/realstereo``) the default mode is what the README says it is: better
-than the no-model `prop` mode by the selection metric, and better than per-row fill on streets and on rooms."""
+than the no-model `prop` mode by the mean over kinds and no worse on any, and better than per-row fill on
+streets, rooms and ETH3D."""
 
 from pathlib import Path
 
@@ -22,7 +23,7 @@ REAL_ROOT = Path(__file__).resolve().parents[2].parent / "shared" / "realstereo"
 def test_every_shipped_model_loads_and_the_default_mode_answers_densely():
     registry = ModelRegistry.load(STORE)
     cards = registry.cards()
-    assert {c.name for c in cards} == {"mt-tw-smnet", "rgbd-shg-sidenet", "shg-fusion"}
+    assert {c.name for c in cards} == {"mt-tw-smnet", "rgbd-shg-sidenet", "rgbd-shg-sidenet-allkinds", "shg-fusion"}
     assert all(c.loaded for c in cards), [(c.name, c.error) for c in cards if not c.loaded]
     s = motorcycle_sample()
     out = Pipeline(registry).run(PipelineRequest(s.wide, s.tele, s.rig, DEFAULT_MODE, "classical")).disparity
@@ -52,7 +53,8 @@ def test_on_real_validation_data_the_default_beats_prop_and_row_fill():
 
     pipeline = Pipeline(ModelRegistry.load(STORE))
     accs: dict[tuple[str, str], MetricAccumulator] = {}
-    for s in iter_realstereo(REAL_ROOT, "val", ("kitti", "middlebury")):
+    kinds = ("kitti", "middlebury", "eth3d")
+    for s in iter_realstereo(REAL_ROOT, "val", kinds):
         kind = s.meta["kind"]
         answers = {m: pipeline.run(PipelineRequest(s.wide, s.tele, s.rig, m, "classical")).disparity
                    for m in (DEFAULT_MODE, FALLBACK_MODE)}
@@ -61,8 +63,8 @@ def test_on_real_validation_data_the_default_beats_prop_and_row_fill():
         for method, pred in answers.items():
             accs.setdefault((kind, method), MetricAccumulator()).add(pred, s.disparity, s.rig)
     d1 = {key: acc.result()["d1_all"] for key, acc in accs.items()}
-    kinds = ("kitti", "middlebury")
     mean = {m: np.mean([d1[(k, m)] for k in kinds]) for m in (DEFAULT_MODE, FALLBACK_MODE)}
     assert mean[DEFAULT_MODE] < mean[FALLBACK_MODE], d1
-    for kind in kinds:
+    for kind in kinds:  # better than row fill, and no worse than prop by more than half a point (issue 22)
         assert d1[(kind, DEFAULT_MODE)] < d1[(kind, "row")], d1
+        assert d1[(kind, DEFAULT_MODE)] <= d1[(kind, FALLBACK_MODE)] + 0.5, d1
