@@ -397,7 +397,9 @@ class _Run:
     def resolved_mode(self, mode: str) -> str:
         """The mode that answers a request for ``mode``: ``auto`` chooses by the scene, any other is itself.
         ``auto`` runs its street mode in a street whose measured scale every network of that mode covers
-        (:attr:`covered_by_networks`), else the classical mode."""
+        (:attr:`covered_by_networks`), else its small-scale mode where the scene measures under
+        :data:`AUTO_SMALL_SCALE_PX` and that mode's network is loaded (:attr:`small_scale`), else the
+        classical mode."""
         if mode != "auto":
             return mode
         if self.street and self.covered_by_networks(AUTO_STREET_MODE):

@@ -1,5 +1,6 @@
-# RGBD-SHG-SIDENet trained on all kinds, anchored (rgbd-shg-sidenet-allkinds 0.1.0): the all-kinds recipe of configs/train/cv/rgbd_allkinds_cv.yaml (cross-validated
-# over the real folder's folds: docs/cross_validation.md), fitted on the committed train split (124 KITTI
+# RGBD-SHG-SIDENet trained on all kinds, anchored (rgbd-shg-sidenet-allkinds 0.1.0): the all-kinds recipe
+# of configs/train/cv/rgbd_allkinds_cv.yaml (cross-validated over the real folder's folds:
+# docs/cross_validation.md), fitted on the committed train split (124 KITTI
 # frames, 25 rooms x4, 13 ETH3D pairs x8 per epoch) from the shipped 0.7.0, with the scale anchor. Its
 # export is the last step's (600; export: last): the val split's scenes choose nothing, so the modes search
 # scores it on them without bias. KITTI and ETH3D are non-commercial: so are these weights.
