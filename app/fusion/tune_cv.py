@@ -267,6 +267,21 @@ def search_recipe(root: str | Path, out: str | Path, run_dir: str | Path, modes_
     return recipe_report(recipe, modes_scores, store)
 
 
+def auto_rule(floor: float | None, street_answer: str, small: tuple[str, float] | None = None,
+              other: str = "prop"):
+    """A rule for ``auto`` read off a scene's features (the street test, the scale in working px): a street
+    at ``floor`` or above (any street when None) gets ``street_answer``; else, with ``small = (answer,
+    px)``, a scene under ``px`` gets that answer; else ``other``."""
+    def pick(s: SceneScore) -> str:
+        scale = s.features["work_scale_px"]
+        if s.features["street"] and (floor is None or scale >= floor):
+            return street_answer
+        if small is not None and scale < small[1]:
+            return small[0]
+        return other
+    return pick
+
+
 def recipe_report(recipe: list[SceneScore], modes_scores: str | Path, store: Path) -> str:
     """The recipe's held-out scores beside the modes search's on the same scenes, with auto's candidates:
     a street at the shipped networks' scale floor answered by ``full``, ``recipe_full`` or ``recipe_ds``
@@ -280,24 +295,16 @@ def recipe_report(recipe: list[SceneScore], modes_scores: str | Path, store: Pat
     scenes = {s.scene for s in recipe} & {s.scene for s in held_out}
     scores = [s for s in held_out + recipe if s.scene in scenes]
 
-    def rule(street_answer: str, street_floor: float | None, small: float | None):
-        def pick(s: SceneScore) -> str:
-            scale = s.features["work_scale_px"]
-            if s.features["street"] and (street_floor is None or scale >= street_floor):
-                return street_answer
-            return RECIPE_DS if small is None or scale < small else "prop"
-        return pick
-
     candidates: dict = {"prop": "prop", RECIPE_DS: RECIPE_DS, RECIPE_FULL: RECIPE_FULL}
     streets = [(AUTO_STREET_MODE, True), (RECIPE_FULL, True), (RECIPE_DS, True), (RECIPE_DS, False)]
     for street_answer, gated in streets:
         head = f"street{' at the floor' if gated else ' (any scale)'}: {street_answer}"
         street_floor = floor if gated else None
-        candidates[f"{head}, else prop"] = rule(street_answer, street_floor, 0.0)
-        candidates[f"{head}, else {RECIPE_DS}"] = rule(street_answer, street_floor, None)
+        candidates[f"{head}, else prop"] = auto_rule(street_floor, street_answer)
+        candidates[f"{head}, else {RECIPE_DS}"] = auto_rule(street_floor, street_answer, other=RECIPE_DS)
         for small in RECIPE_SMALL_SCALES:
             candidates[f"{head}; below {small:g} working px: {RECIPE_DS}; else prop"] = \
-                rule(street_answer, street_floor, small)
+                auto_rule(street_floor, street_answer, (RECIPE_DS, small))
     return report(scores, candidates, {"auto, as the pipeline answered": "auto"})
 
 
@@ -309,25 +316,16 @@ def modes_report(scores_path: str | Path, store: Path) -> str:
 
     held_out, floor = _held_out(scores_path, store)
 
-    def gate(min_scale: float | None, other: str = "prop"):
-        def rule(s: SceneScore) -> str:
-            ok = s.features["street"] and (min_scale is None or s.features["work_scale_px"] >= min_scale)
-            return AUTO_STREET_MODE if ok else other
-        return rule
-
     candidates: dict = {"prop": "prop", "rowfill": "rowfill", "full": AUTO_STREET_MODE, "rgbd_ds": "rgbd_ds",
-                        "street: full (no scale floor)": gate(None),
-                        "street: full, else rgbd_ds": gate(None, "rgbd_ds")}
+                        "street: full (no scale floor)": auto_rule(None, AUTO_STREET_MODE),
+                        "street: full, else rgbd_ds": auto_rule(None, AUTO_STREET_MODE, other="rgbd_ds")}
     if floor is not None:
-        candidates[f"street at >= {floor:g} working px: full"] = gate(floor)
+        candidates[f"street at >= {floor:g} working px: full"] = auto_rule(floor, AUTO_STREET_MODE)
     if any(s.method == AUTO_SMALL_SCALE_MODE for s in held_out):
-        def auto_rule(s: SceneScore) -> str:
-            if s.features["street"] and (floor is None or s.features["work_scale_px"] >= floor):
-                return AUTO_STREET_MODE
-            return AUTO_SMALL_SCALE_MODE if s.features["work_scale_px"] < AUTO_SMALL_SCALE_PX else "prop"
         candidates[AUTO_SMALL_SCALE_MODE] = AUTO_SMALL_SCALE_MODE
         candidates[f"street at the floor: full; below {AUTO_SMALL_SCALE_PX:g} working px: "
-                   f"{AUTO_SMALL_SCALE_MODE}; else prop (auto)"] = auto_rule
+                   f"{AUTO_SMALL_SCALE_MODE}; else prop (auto)"] = auto_rule(
+            floor, AUTO_STREET_MODE, (AUTO_SMALL_SCALE_MODE, AUTO_SMALL_SCALE_PX))
     # the rule rows read the scene's features, which differ slightly from what the pipeline measures:
     # the pipeline's own auto is shown beside them
     return report(held_out, candidates, {"auto, as the pipeline answered": "auto"})

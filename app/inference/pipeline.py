@@ -404,15 +404,15 @@ class _Run:
             return mode
         if self.street and self.covered_by_networks(AUTO_STREET_MODE):
             return AUTO_STREET_MODE
-        if self.small_scale and self.p.availability(AUTO_SMALL_SCALE_MODE, self.req.stereo)[0]:
+        if self.p.availability(AUTO_SMALL_SCALE_MODE, self.req.stereo)[0] and self.small_scale:
             return AUTO_SMALL_SCALE_MODE
         return AUTO_OTHER_MODE
 
     @property
     def small_scale(self) -> bool:
-        """Whether the scene's measured scale, at the all-kinds network's working width, is below
-        :data:`AUTO_SMALL_SCALE_PX` (False when nothing was measured or that network is not loaded)."""
-        if self.scale is None or not self.p.registry.has(RGBD_ALLKINDS):
+        """Whether the scene's measured scale, at the all-kinds network's working width (which must be
+        loaded), is below :data:`AUTO_SMALL_SCALE_PX` (False when nothing was measured)."""
+        if self.scale is None:
             return False
         width = self.p.registry.get(RGBD_ALLKINDS).pre.work_width
         return self.scale * work_scale(self.req.wide.shape[:2], width) < AUTO_SMALL_SCALE_PX
