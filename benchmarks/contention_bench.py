@@ -43,6 +43,10 @@ CONFIGS = {
     "2 threads + GOMP_SPINCOUNT=10000": (2, {"GOMP_SPINCOUNT": "10000"}),
     "2 threads + GOMP_SPINCOUNT=100000": (2, {"GOMP_SPINCOUNT": "100000"}),
     "after: 2 threads, thread_environment": (2, {**_PASSIVE, **_BLAS1, **_CV_SLEEP}),
+    "passive + BLAS 1 + OpenCV sleeps, no spin": (2, {**_PASSIVE, **_BLAS1, **_CV_SLEEP, "GOMP_SPINCOUNT": "0"}),
+    "passive + BLAS 1 + OpenCV sleeps, spin 3000": (2, {**_PASSIVE, **_BLAS1, **_CV_SLEEP, "GOMP_SPINCOUNT": "3000"}),
+    "passive + BLAS 1 + OpenCV sleeps, spin 10000": (2, {**_PASSIVE, **_BLAS1, **_CV_SLEEP, "GOMP_SPINCOUNT": "10000"}),
+    "passive + BLAS 1 + OpenCV sleeps, spin 30000": (2, {**_PASSIVE, **_BLAS1, **_CV_SLEEP, "GOMP_SPINCOUNT": "30000"}),
     "1 thread, thread_environment": (1, {**_PASSIVE, **_BLAS1, **_CV_SLEEP}),
 }
 
@@ -106,7 +110,8 @@ def direct(args) -> list[dict]:
     """Every configuration in a process of its own, all loaded first; then each round times every one of
     them idle, then every one with the busy core, so that all see the same background load."""
     procs = {}
-    for name, (threads, extra) in CONFIGS.items():
+    chosen = {name: c for name, c in CONFIGS.items() if not args.configs or any(k in name for k in args.configs)}
+    for name, (threads, extra) in chosen.items():
         env = {k: v for k, v in os.environ.items() if not k.startswith(("OMP_", "OPENBLAS_", "MKL_", "OPENCV_THREAD"))}
         env.update(extra)
         code = _DIRECT.format(bench=str(Path(__file__).resolve().parent), threads=threads, hw=HW,
@@ -176,6 +181,8 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--runs", type=int, default=5, help="requests per round and condition")
     ap.add_argument("--rounds", type=int, default=3)
     ap.add_argument("--json", type=Path, default=None)
+    ap.add_argument("--configs", type=lambda v: [k for k in v.split(",") if k], default=[],
+                    help="--direct: only the configurations whose name contains one of these (comma-separated)")
     args = ap.parse_args(argv)
     rows = direct(args) if args.direct else service(args)
     if args.json:

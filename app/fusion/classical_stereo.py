@@ -115,10 +115,12 @@ def normalise_pair(left_rgb: np.ndarray, right_rgb: np.ndarray, method: str) -> 
     gl = cv2.cvtColor(left_rgb, cv2.COLOR_RGB2GRAY)
     gr = cv2.cvtColor(right_rgb, cv2.COLOR_RGB2GRAY)
     if method == "hist":
-        # on the uint8 grey levels: a stable sort of 8-bit keys is a radix sort (4x faster than on floats)
+        # on the uint8 grey levels: a stable sort of 8-bit keys is a radix sort (4x faster than on floats);
+        # the right view's sorted levels are its histogram's levels repeated (3.4 ms of sorting at 1242x375)
         order = np.argsort(gl.ravel(), kind="stable")
+        levels = np.repeat(np.arange(256, dtype=np.uint8), np.bincount(gr.ravel(), minlength=256))
         matched = np.empty(gl.size, np.uint8)
-        matched[order] = np.sort(gr.ravel())[np.linspace(0, gr.size - 1, gl.size).astype(np.int64)]
+        matched[order] = levels[np.linspace(0, gr.size - 1, gl.size).astype(np.int64)]
         return matched.reshape(gl.shape), gr
     gl, gr = gl.astype(np.float32), gr.astype(np.float32)
 

@@ -225,6 +225,13 @@ class SoftArgmax(nn.Module):
         """logits (B, K, H, W) -> (expected bin value (B, H, W) in px, probabilities (B, K, H, W))."""
         if logits.shape[1] != self.num_bins:
             raise ValueError(f"expected {self.num_bins} bins in dim 1, got {tuple(logits.shape)}")
+        if logits.dim() == 4 and logits.is_contiguous(memory_format=torch.channels_last):
+            # Channels-last logits (a network whose convolutions run channels-last, as the torch backend
+            # serves them) hold the bins innermost: softmax and the sum over the last dim of the (B, H, W, K)
+            # view read them in order, where softmax along dim 1 of the strided tensor took twice as long
+            # (6.4 against 3.0 ms for 48 bins at 128x384, 2 CPU cores). prob keeps its (B, K, H, W) shape.
+            prob_last = torch.softmax(logits.permute(0, 2, 3, 1), dim=-1)
+            return prob_last @ self.bins, prob_last.permute(0, 3, 1, 2)
         prob = torch.softmax(logits, dim=1)
         # A broadcast multiply-sum along dim 1, not einsum: einsum lowers to bmm over a transposed copy
         # of the full-resolution volume, and its backward copies it back (~1.7x slower fwd + bwd).

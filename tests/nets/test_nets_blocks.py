@@ -41,6 +41,17 @@ def test_confidence_peaked_and_flat():
     assert SoftArgmax.uniform(4, 8).bins.tolist() == [0, 2, 4, 6]
 
 
+def test_channels_last_logits_give_the_same_estimate():
+    # a network served channels-last hands its head channels-last logits, which take another path
+    head = SoftArgmax.uniform(48, 96.0)
+    logits = torch.randn(2, 48, 12, 20) * 3
+    value, prob = head(logits)
+    value_cl, prob_cl = head(logits.contiguous(memory_format=torch.channels_last))
+    assert prob_cl.shape == prob.shape
+    assert torch.allclose(value_cl, value, atol=1e-4) and torch.allclose(prob_cl, prob, atol=1e-6)
+    assert torch.allclose(head.confidence(prob_cl, value_cl), head.confidence(prob, value), atol=1e-5)
+
+
 def test_residual_head_sign_and_range():
     head = SoftArgmax.signed(5, 2.0)
     assert head.bins.tolist() == [-2, -1, 0, 1, 2]

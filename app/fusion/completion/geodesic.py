@@ -25,17 +25,24 @@ def _geodesic_graph(guide: np.ndarray, target: np.ndarray, sigma_color: float) -
     no COO sort is needed (the graph build dominated the fill's time otherwise).
     """
     h, w = target.shape
-    idx = np.arange(h * w).reshape(h, w)
-    nbr = np.full((h, w, len(NEIGHBOURS)), -1, np.int64)
+    idx = np.arange(h * w, dtype=np.int32).reshape(h, w)
+    nbr = np.full((h, w, len(NEIGHBOURS)), -1, np.int32)
     cost = np.zeros((h, w, len(NEIGHBOURS)), np.float32)
+    steps: dict[tuple[int, int], np.ndarray] = {}
     for k, (dy, dx) in enumerate(NEIGHBOURS):
         src = (slice(max(0, -dy), h - max(0, dy)), slice(max(0, -dx), w - max(0, dx)))
         dst = (slice(max(0, dy), h - max(0, -dy)), slice(max(0, dx), w - max(0, -dx)))
-        diff = np.sqrt(((guide[src] - guide[dst]) ** 2).sum(axis=-1))
+        # the opposite neighbour's steps are these pixel pairs the other way round: the same costs, in the
+        # same order (its sources are these destinations), so each pair's colour difference is taken once
+        step = steps.get((-dy, -dx))
+        if step is None:
+            diff = np.sqrt(np.square(guide[src] - guide[dst]).sum(axis=-1))
+            step = steps[(dy, dx)] = float(np.hypot(dy, dx)) * (1.0 + diff / sigma_color)
         nbr[src + (k,)] = np.where(target[dst], idx[dst], -1)
-        cost[src + (k,)] = float(np.hypot(dy, dx)) * (1.0 + diff / sigma_color)
+        cost[src + (k,)] = step
     keep = nbr >= 0
-    indptr = np.concatenate([[0], np.cumsum(keep.reshape(h * w, -1).sum(axis=1))])
+    indptr = np.zeros(h * w + 1, np.int32)
+    np.cumsum(keep.sum(axis=2, dtype=np.int32).ravel(), out=indptr[1:])
     return sp.csr_matrix((cost[keep], nbr[keep], indptr), shape=(h * w, h * w))
 
 

@@ -85,8 +85,8 @@ def _edge_of_rows(d: np.ndarray, valid: np.ndarray, k: int) -> tuple[np.ndarray,
     value = np.full(d.shape[0], np.nan, np.float32)
     column = np.full(d.shape[0], np.nan, np.float32)
     if ok.any():
-        value[ok] = np.nanmedian(values[ok], axis=1)
-        column[ok] = np.nanmedian(columns[ok], axis=1)
+        value[ok] = _row_nanmedian(values[ok])
+        column[ok] = _row_nanmedian(columns[ok])
     return value, column
 
 
@@ -153,5 +153,14 @@ def _running_nanmedian(values: np.ndarray, window: int) -> np.ndarray:
     windows = sliding_window_view(padded, window)
     out = np.full(len(values), np.nan, values.dtype)
     some = np.isfinite(windows).any(axis=1)
-    out[some] = np.nanmedian(windows[some], axis=1)
+    out[some] = _row_nanmedian(windows[some])
     return out
+
+
+def _row_nanmedian(table: np.ndarray) -> np.ndarray:
+    """``np.nanmedian(table, axis=1)`` of a float table whose every row holds a finite value, by one sort
+    (NaN sorts last): numpy's nanmedian of short rows goes through masked arrays, 5 ms of a street request."""
+    ordered = np.sort(table, axis=1)
+    n = np.isfinite(table).sum(axis=1)
+    rows = np.arange(len(table))
+    return (ordered[rows, (n - 1) // 2] + ordered[rows, n // 2]) / 2

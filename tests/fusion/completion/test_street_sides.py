@@ -15,6 +15,7 @@ from app.fusion.completion import (
     is_street,
     street_strip,
 )
+from app.fusion.completion.street import _row_nanmedian
 from app.geometry import TeleWideRig
 
 
@@ -135,3 +136,13 @@ def test_street_sides_fill_the_strip_of_the_fov_that_the_tele_does_not_see():
     # a room has no street strip
     room = np.where(rig.tele_mask(), 30.0 + 0.2 * np.mgrid[:120, :320][0], np.nan).astype(np.float32)
     assert street_strip(room, None, rig) is None
+
+
+def test_row_median_is_numpys_nanmedian():
+    rng = np.random.default_rng(3)
+    for k in (1, 2, 5, 8):
+        table = rng.normal(10, 5, (500, k)).astype(np.float32)
+        table[rng.random(table.shape) < 0.4] = np.nan
+        table = table[np.isfinite(table).any(axis=1)]  # the callers pass rows that hold a value
+        got = _row_nanmedian(table)
+        assert got.dtype == np.float32 and np.array_equal(got, np.nanmedian(table, axis=1))
