@@ -71,6 +71,23 @@ def upscaled_sample(root: Path, scene, factor: int):
                             cv2.resize(right, size, interpolation=cv2.INTER_CUBIC), gt, scene.name + f"@{factor}x")
 
 
+def completion_scaled_to_grid(config, work_hw: tuple[int, int], reference_pixels: int = 300_000):
+    """``config`` with its pixel settings scaled to a working grid as SGBM's search range is
+    (:meth:`SgbmConfig.on_work_grid`): lengths times the grid's linear size over a ``reference_pixels``
+    picture's, areas times its square. The experiment of ``--scaled-completion``; measured worse on the
+    rooms (docs/working-resolution.md, *Choosing the budget*), so the pipeline does not do it."""
+    from dataclasses import replace
+
+    k = float(np.sqrt(work_hw[0] * work_hw[1] / reference_pixels))
+    planes, geo, seg = config.planes, config.geodesic, config.segments
+    planes = replace(planes, inlier_px=planes.inlier_px * k,
+                     street=replace(planes.street, road_tol_px=planes.street.road_tol_px * k))
+    geo = replace(geo, cutoff_px=geo.cutoff_px * k, blur_px=geo.blur_px * k)
+    seg = replace(seg, k=seg.k * k, sigma=seg.sigma * k, min_size=int(round(seg.min_size * k * k)),
+                  huber_px=seg.huber_px * k)
+    return replace(config, planes=planes, geodesic=geo, segments=seg, decay_px=config.decay_px * k)
+
+
 def edge_band(gt: np.ndarray, factor: int) -> np.ndarray:
     """(H, W) bool: the pixels within ``2 * factor`` pixels of a depth edge of ``gt`` (NaN = unlabelled): a
     3x3 neighbourhood whose values differ by more than 10 % of the smallest."""
@@ -86,6 +103,7 @@ def edge_band(gt: np.ndarray, factor: int) -> np.ndarray:
 
 def main(argv: list[str] | None = None) -> int:
     from app.evaluation.metrics import evaluate_map, labelled_mask, pixel_errors
+    from app.fusion.completion.config import CompletionConfig
     from app.fusion.upsampling import UPSAMPLERS, UpsampleConfig
     from app.geometry.working_size import DEFAULT_WORK_PIXELS, format_hw, work_hw_for_budget
     from app.inference.modes import StereoSource
@@ -108,6 +126,8 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--store", type=Path, default=REPO / "model_store")
     ap.add_argument("--threads", type=int, default=2)
     ap.add_argument("--json", type=Path, default=None, help="write every row here")
+    ap.add_argument("--scaled-completion", action="store_true",
+                    help="the upscaled runs' completion settings scaled to the grid (completion_scaled_to_grid)")
     args = ap.parse_args(argv)
 
     import torch
@@ -142,7 +162,11 @@ def main(argv: list[str] | None = None) -> int:
             work_hw = work_hw_for_budget(up.rig.wide_hw, budget)
             for method in methods:
                 t0 = time.perf_counter()
-                full = pipelines[method].run(PipelineRequest(up.wide, up.tele, up.rig, args.mode, stereo, work_hw))
+                runner = pipelines[method]
+                if args.scaled_completion:
+                    runner = Pipeline(registry, upsample=UpsampleConfig(method=method),
+                                      surround=completion_scaled_to_grid(CompletionConfig(), work_hw))
+                full = runner.run(PipelineRequest(up.wide, up.tele, up.rig, args.mode, stereo, work_hw))
                 work_s = time.perf_counter() - t0
                 up_s = full.timings_ms["upsample"] / 1000
                 d1 = evaluate_map(full.disparity, up.disparity, up.rig)["d1_all"]

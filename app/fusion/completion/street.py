@@ -62,14 +62,17 @@ def _vanishing_column(rig: TeleWideRig) -> float:
     return (x0 + x1 - 1) / 2.0
 
 
-def is_street(ground: np.ndarray, rig: TeleWideRig, config: StreetConfig) -> bool:
-    """Whether a ground plane (a, b, c) has its horizon, the row where it reaches zero disparity at the
-    vanishing column, inside ``config.horizon`` of the image height: a camera looking along a ground
-    that reaches far away."""
+def horizon_fraction(ground: np.ndarray, rig: TeleWideRig) -> float:
+    """The horizon of a ground plane (a, b, c): the row where it reaches zero disparity at the vanishing
+    column, as a fraction of the image height (negative: above the image)."""
     a, b, c = ground
-    horizon = -(a * _vanishing_column(rig) + c) / b  # ground_plane returns b > 0 only
-    h = rig.wide_hw[0]
-    return bool(config.horizon[0] * h <= horizon <= config.horizon[1] * h)
+    return float(-(a * _vanishing_column(rig) + c) / b / rig.wide_hw[0])  # ground_plane returns b > 0 only
+
+
+def is_street(ground: np.ndarray, rig: TeleWideRig, config: StreetConfig) -> bool:
+    """Whether a ground plane has its horizon (:func:`horizon_fraction`) inside ``config.horizon``: a camera
+    looking along a ground that reaches far away."""
+    return config.horizon[0] <= horizon_fraction(ground, rig) <= config.horizon[1]
 
 
 def _edge_of_rows(d: np.ndarray, valid: np.ndarray, k: int) -> tuple[np.ndarray, np.ndarray]:

@@ -15,7 +15,7 @@ from app.fusion.completion import (
     is_street,
     street_strip,
 )
-from app.fusion.completion.street import _row_nanmedian
+from app.fusion.completion.street import _row_nanmedian, horizon_fraction
 from app.geometry import TeleWideRig
 
 
@@ -89,6 +89,18 @@ def test_upright_surfaces_continue_down_to_the_ground():
     assert np.abs(ground_only[below_car] - 16.0).mean() > 1.5  # the road alone: 12 to 15.6
     road_below = (slice(100, 120), slice(124, 156))  # in front of the car's base: the road again
     np.testing.assert_allclose(down[road_below], truth[road_below], atol=0.05)
+
+
+def test_ground_plane_horizon_is_the_roads_zero_row_under_any_seed():
+    """The corridor's road reaches zero disparity at row 60 of 120: the ground plane of the FOV's bottom
+    rows says so whatever RANSAC's seed (exact data has one plane), and that is a street's horizon."""
+    rig, _, _, centre = _corridor()
+    valid = np.isfinite(centre)
+    for seed in (1000, 1001, 7):
+        ground = ground_plane(centre, valid, rig, PlaneConfig(), seed=seed)
+        assert abs(horizon_fraction(ground, rig) - 0.5) < 0.01
+        assert is_street(ground, rig, StreetConfig())
+        assert not is_street(ground, rig, StreetConfig(horizon=(0.55, 0.7)))
 
 
 def test_street_sides_leave_a_room_unchanged():
