@@ -43,10 +43,9 @@ CONFIGS = {
     "2 threads + GOMP_SPINCOUNT=10000": (2, {"GOMP_SPINCOUNT": "10000"}),
     "2 threads + GOMP_SPINCOUNT=100000": (2, {"GOMP_SPINCOUNT": "100000"}),
     "after: 2 threads, thread_environment": (2, {**_PASSIVE, **_BLAS1, **_CV_SLEEP}),
-    "passive + BLAS 1 + OpenCV sleeps, no spin": (2, {**_PASSIVE, **_BLAS1, **_CV_SLEEP, "GOMP_SPINCOUNT": "0"}),
-    "passive + BLAS 1 + OpenCV sleeps, spin 3000": (2, {**_PASSIVE, **_BLAS1, **_CV_SLEEP, "GOMP_SPINCOUNT": "3000"}),
-    "passive + BLAS 1 + OpenCV sleeps, spin 10000": (2, {**_PASSIVE, **_BLAS1, **_CV_SLEEP, "GOMP_SPINCOUNT": "10000"}),
-    "passive + BLAS 1 + OpenCV sleeps, spin 30000": (2, {**_PASSIVE, **_BLAS1, **_CV_SLEEP, "GOMP_SPINCOUNT": "30000"}),
+    # a short spin before sleeping, on top of passive waiting (GOMP_SPINCOUNT overrides PASSIVE)
+    **{f"passive + BLAS 1 + OpenCV sleeps, spin {n}": (2, {**_PASSIVE, **_BLAS1, **_CV_SLEEP, "GOMP_SPINCOUNT": str(n)})
+       for n in (0, 3000, 10000, 30000)},
     "1 thread, thread_environment": (1, {**_PASSIVE, **_BLAS1, **_CV_SLEEP}),
 }
 

@@ -5,7 +5,7 @@ and another search range.
     python benchmarks/street_test_stability.py --seeds 5 --json street_stability.json
 
 ``auto`` calls a scene a street when the robust plane through the tele FOV's bottom rows
-(:func:`ground_plane`, RANSAC with a fixed seed) has its horizon inside ``StreetConfig.horizon`` of the
+(:func:`centre_ground`, RANSAC with a fixed seed) has its horizon inside ``StreetConfig.horizon`` of the
 image height (:func:`horizon_fraction`). That plane is a draw: this fits it with ``--seeds`` seeds, on the
 SGBM map of the pipeline's tuned range (104 px) and of the range a reduced working grid of the pair's size
 would search (:meth:`SgbmConfig.on_work_grid`), and lists every scene whose decision is not the same under
@@ -19,8 +19,6 @@ import json
 import sys
 from pathlib import Path
 
-import numpy as np
-
 REPO = Path(__file__).resolve().parents[1]
 if str(REPO) not in sys.path:  # run as a script from anywhere
     sys.path.insert(0, str(REPO))
@@ -31,8 +29,7 @@ def main(argv: list[str] | None = None) -> int:
     import torch
 
     from app.fusion.classical_stereo import classical_stereo
-    from app.fusion.completion.ground import ground_plane
-    from app.fusion.completion.street import horizon_fraction
+    from app.fusion.completion.street import centre_ground, horizon_fraction
     from app.inference.pipeline import Pipeline
     from app.inference.registry import ModelRegistry
     from app.training.realstereo import read_real_scene, read_scene_table
@@ -55,12 +52,12 @@ def main(argv: list[str] | None = None) -> int:
             continue
         s = read_real_scene(args.root, scene)
         row = {"scene": scene.name, "kind": scene.kind}
-        for tag, sgbm in (("tuned_range", pipeline.classical), ("grid_range", pipeline.classical.on_work_grid(s.rig.wide_hw))):
+        on_grid = pipeline.classical.on_work_grid(s.rig.wide_hw)
+        row["range_px"] = round(on_grid.max_disparity_wide_px, 1)
+        for tag, sgbm in (("tuned_range", pipeline.classical), ("grid_range", on_grid)):
             d, c = classical_stereo(s.wide, s.tele, s.rig, sgbm)
-            valid = np.isfinite(d) & (c > 0) & s.rig.tele_mask()
-            grounds = [ground_plane(d, valid, s.rig, planes, seed=1000 + k) for k in range(args.seeds)]
+            grounds = [centre_ground(d, c, s.rig, planes, seed=1000 + k) for k in range(args.seeds)]
             row[tag] = [None if g is None else round(horizon_fraction(g, s.rig), 3) for g in grounds]
-        row["range_px"] = round(pipeline.classical.on_work_grid(s.rig.wide_hw).max_disparity_wide_px, 1)
         calls = {h is not None and lo <= h <= hi for h in row["tuned_range"] + row["grid_range"]}
         rows.append(row)
         if len(calls) > 1:

@@ -165,7 +165,8 @@ def main(argv: list[str] | None = None) -> int:
                 runner = pipelines[method]
                 if args.scaled_completion:
                     runner = Pipeline(registry, upsample=UpsampleConfig(method=method),
-                                      surround=completion_scaled_to_grid(CompletionConfig(), work_hw))
+                                      surround=completion_scaled_to_grid(CompletionConfig(), work_hw),
+                                      hole_selector=runner.hole_selector)
                 full = runner.run(PipelineRequest(up.wide, up.tele, up.rig, args.mode, stereo, work_hw))
                 work_s = time.perf_counter() - t0
                 up_s = full.timings_ms["upsample"] / 1000

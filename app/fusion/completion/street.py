@@ -13,12 +13,19 @@ from app.fusion.scale import measured_scale
 from app.geometry import TeleWideRig
 
 
+def centre_ground(d: np.ndarray, c: np.ndarray, rig: TeleWideRig, config: PlaneConfig,
+                  seed: int = 1000) -> np.ndarray | None:
+    """:func:`ground_plane` of a centre estimate's confident matches inside the tele FOV (``seed``:
+    RANSAC's; the pipeline's is fixed)."""
+    return ground_plane(d, np.isfinite(d) & (c > 0) & rig.tele_mask(), rig, config, seed)
+
+
 def _street(d: np.ndarray, c: np.ndarray, rig: TeleWideRig,
             config: PlaneConfig) -> tuple[np.ndarray | None, np.ndarray | None]:
     """The ground plane of the tele FOV's bottom rows (:func:`ground_plane`, or None) and, when street sides
     are on and the scene is a street (:func:`is_street`), the street sides (:func:`street_sides`; else
     None). Computed once per completion: the planes and the FOV's hidden strip both use them."""
-    ground = ground_plane(d, np.isfinite(d) & (c > 0) & rig.tele_mask(), rig, config)
+    ground = centre_ground(d, c, rig, config)
     if ground is None or not (config.street.enabled and _street_test(d, c, ground, rig, config.street)):
         return ground, None
     # the edge values may come from SGBM's band too: they are read per row, not fitted
@@ -41,7 +48,7 @@ def street_scene(centre: np.ndarray, confidence: np.ndarray | None, rig: TeleWid
     (:func:`is_street`). Rooms and close-ups do not pass: on the real split no Middlebury room does, and 113
     of the 124 KITTI train frames (28 of the 31 val frames) do."""
     d, c = _check_centre(centre, confidence, rig)
-    ground = ground_plane(d, np.isfinite(d) & (c > 0) & rig.tele_mask(), rig, config)
+    ground = centre_ground(d, c, rig, config)
     return ground is not None and _street_test(d, c, ground, rig, config.street)
 
 
